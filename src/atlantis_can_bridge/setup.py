@@ -1,0 +1,25 @@
+from setuptools import setup
+
+PACKAGE = "atlantis_can_bridge"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=[PACKAGE, "atlantis_can_bridge.core", "atlantis_can_bridge.nodes"],
+    package_data={"atlantis_can_bridge": ['data/atlantis.dbc']},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Atlantis GNC maintainers",
+    maintainer_email="maintainers@atlantis-gnc.org",
+    description="The Atlantis CAN bus: DBC database of the boat's modules (cantools) and the can_bridge node (python-can) that exposes them as topics.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "can_bridge = atlantis_can_bridge.nodes.can_bridge:main",
+        ],
+    },
+)

@@ -1,0 +1,30 @@
+from setuptools import setup
+
+PACKAGE = "atlantis_gnc"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=[PACKAGE, "atlantis_gnc.core", "atlantis_gnc.nodes", "atlantis_gnc.tools"],
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Atlantis GNC maintainers",
+    maintainer_email="maintainers@atlantis-gnc.org",
+    description="Guidance, navigation and control of the Atlantis catamaran: OKID/ERA-DC identification, LQR/LQG design (pure core) and the line_guidance and lqg_controller nodes.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "line_guidance = atlantis_gnc.nodes.line_guidance:main",
+            "lqg_controller = atlantis_gnc.nodes.lqg_controller:main",
+            "recorder = atlantis_gnc.nodes.recorder:main",
+            "identify = atlantis_gnc.tools.identify:main",
+            "design = atlantis_gnc.tools.design:main",
+            "atlantis-identify = atlantis_gnc.tools.identify:main",
+            "atlantis-design = atlantis_gnc.tools.design:main",
+        ],
+    },
+)

@@ -1,0 +1,19 @@
+# State of the line-tracking controller after one GNC step (eq. 30-31).
+std_msgs/Header header          # stamp of the track error the step used
+
+uint8 KIND_LQG = 0              # identified model, observer gain G, LQR gain K
+uint8 KIND_KINEMATIC_LQR = 1    # full-state kinematic LQR (eq. 22-25)
+uint8 kind
+
+uint8 STATUS_ACTIVE = 0
+uint8 STATUS_HOLD = 1           # invalid or stale input: safe command sent
+uint8 STATUS_RESET = 2          # estimator reset (new line)
+uint8 status
+string status_message
+
+uint32 line_id
+float64[] measurement           # y: the outputs fed to the estimator (normalized as the model expects)
+float64[] state_estimate        # x_hat after the update
+float64[] innovation            # y - (C x_hat + D u) before the update
+float64 rudder_rate_command_rad_s
+bool saturated

@@ -1,0 +1,25 @@
+from setuptools import setup
+
+PACKAGE = "atlantis_sim"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=[PACKAGE, "atlantis_sim.core", "atlantis_sim.nodes"],
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Atlantis GNC maintainers",
+    maintainer_email="maintainers@atlantis-gnc.org",
+    description="Simulator of the Atlantis catamaran for tests and demos: plant model, CAN sensor and actuator modules, wind, current, waves, and the identification pilot.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "plant_sim = atlantis_sim.nodes.plant_sim:main",
+            "id_pilot = atlantis_sim.nodes.id_pilot:main",
+        ],
+    },
+)
