@@ -126,7 +126,8 @@ def venv_env() -> dict[str, str]:
 def build_sources() -> list[Path]:
     files = [ROOT / "colcon.meta"]
     for path in (ROOT / "src").rglob("*"):
-        if path.is_file() and "__pycache__" not in path.parts and not path.name.endswith(".pyc"):
+        skip = "__pycache__" in path.parts or "test" in path.relative_to(ROOT / "src").parts[1:2]
+        if path.is_file() and not skip and not path.name.endswith(".pyc"):
             files.append(path)
     return files
 

@@ -7,6 +7,12 @@ std_msgs/Header header          # stamp: time of the GPS fix the error came from
 uint32 line_id                  # id of the active line (Line.id)
 bool valid                      # false: no fix, stale or non-finite inputs; values below are not usable
 
+uint8 PHASE_TRACKING = 0        # on a line: the controller regulates Y, psi
+uint8 PHASE_TURNING = 1         # open-loop feed-forward turn onto line_id
+uint8 PHASE_DONE = 2            # mission finished (or none given): hold the rudder
+uint8 phase
+float64 turn_direction          # while turning: +1 to port, -1 to starboard
+
 float64 cross_track_m           # Y: signed distance to the line, positive to port (left of A->B)
 float64 azimuth_error_rad       # psi: course over ground minus line azimuth, wrapped to (-pi, pi], positive counter-clockwise
 float64 along_track_m           # distance travelled along A->B from A

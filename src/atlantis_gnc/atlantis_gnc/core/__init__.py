@@ -1,0 +1,48 @@
+"""The pure numerical core of atlantis_gnc: numpy, scipy and python-control only, no rclpy.
+
+Modules, one concept each:
+
+- :mod:`.statespace`    StateSpaceModel and the model file
+- :mod:`.kinematic`     the kinematic line-following model (eq. 22, 26-28)
+- :mod:`.normalization` speed normalization of the outputs (eq. 26-28)
+- :mod:`.lqr`           Bryson's rule, LQR, Fig. 3-4 analyses (eq. 23-25, 29)
+- :mod:`.okid`          observer Markov parameters (eq. 12-21)
+- :mod:`.era`           ERA and ERA/DC realization, Hankel singular values
+- :mod:`.identification` OKID -> ERA/DC -> A, B, C, D, G
+- :mod:`.validation`    reconstruction of held-out passes (Fig. 8-9)
+- :mod:`.lqg`           the LQG step (eq. 30-31) and the controller file
+- :mod:`.geodesy`, :mod:`.guidance` line geometry and the mission
+"""
+
+from .errors import (
+    AtlantisGncError,
+    DesignError,
+    GeometryError,
+    IdentificationError,
+    InsufficientDataError,
+    ModelFileError,
+    NonFiniteError,
+    OrderError,
+    RankDeficientError,
+    ShapeError,
+)
+from .normalization import Normalization, SpeedNormalization
+from .statespace import StateSpaceModel, load_model, save_model
+
+__all__ = [
+    "AtlantisGncError",
+    "DesignError",
+    "GeometryError",
+    "IdentificationError",
+    "InsufficientDataError",
+    "ModelFileError",
+    "NonFiniteError",
+    "OrderError",
+    "RankDeficientError",
+    "ShapeError",
+    "Normalization",
+    "SpeedNormalization",
+    "StateSpaceModel",
+    "load_model",
+    "save_model",
+]
