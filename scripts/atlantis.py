@@ -27,7 +27,6 @@ import shlex
 import shutil
 import subprocess
 import sys
-import sysconfig
 import time
 from pathlib import Path
 from typing import NoReturn
@@ -238,32 +237,31 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="atlantis", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("setup", help="create the venv, install pinned packages, build with colcon")
-    demo = sub.add_parser("demo", help="run the paper's workflow in simulation")
-    demo.add_argument("demo_args", nargs=argparse.REMAINDER)
-    test = sub.add_parser("test", help="run the whole test suite (pytest, ruff, mypy)")
-    test.add_argument("pytest_args", nargs=argparse.REMAINDER)
-    bench = sub.add_parser("bench", help="run the benchmarks; they print figures")
-    bench.add_argument("bench_args", nargs=argparse.REMAINDER)
-    run = sub.add_parser("run", help="run a command in the workspace environment (no namespace)")
-    run.add_argument("cmd", nargs=argparse.REMAINDER)
+    sub.add_parser("demo", help="run the paper's workflow in simulation (options go to scripts/demo.py)")
+    sub.add_parser("test", help="run the whole test suite (options go to pytest)")
+    sub.add_parser("bench", help="run the benchmarks; they print figures")
+    sub.add_parser("run", help="run a command in the workspace environment (no namespace)")
     sub.add_parser("shell", help="print the lines that set up this environment in a shell")
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra and args.command not in ("demo", "test", "bench", "run"):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    extra = extra[1:] if extra[:1] == ["--"] else extra
 
     if args.command == "setup":
         ensure_build()
         say("ready")
         return 0
     if args.command == "demo":
-        return run_in_workspace([str(venv_python()), str(ROOT / "scripts" / "demo.py"), *args.demo_args],
+        return run_in_workspace([str(venv_python()), str(ROOT / "scripts" / "demo.py"), *extra],
                                 private_net=True, argv=argv)
     if args.command == "test":
-        return run_in_workspace([str(venv_python()), str(ROOT / "scripts" / "run_tests.py"), *args.pytest_args],
+        return run_in_workspace([str(venv_python()), str(ROOT / "scripts" / "run_tests.py"), *extra],
                                 private_net=True, argv=argv)
     if args.command == "bench":
-        return run_in_workspace([str(venv_python()), str(ROOT / "scripts" / "bench.py"), *args.bench_args],
+        return run_in_workspace([str(venv_python()), str(ROOT / "scripts" / "bench.py"), *extra],
                                 private_net=True, argv=argv)
     if args.command == "run":
-        cmd = [c for c in args.cmd if c != "--"] if args.cmd[:1] == ["--"] else args.cmd
+        cmd = extra
         if not cmd:
             fail("run needs a command, e.g. scripts/atlantis.py run -- python -c 'import rclpy'")
         return run_in_workspace(cmd, private_net=False, argv=argv)

@@ -19,7 +19,6 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "can_bridge = atlantis_can_bridge.nodes.can_bridge:main",
         ],
     },
 )

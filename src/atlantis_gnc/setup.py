@@ -5,7 +5,7 @@ PACKAGE = "atlantis_gnc"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, "atlantis_gnc.core", "atlantis_gnc.nodes", "atlantis_gnc.tools"],
+    packages=[PACKAGE, "atlantis_gnc.core", "atlantis_gnc.nodes", "atlantis_gnc.tools", "atlantis_gnc.ros"],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -20,10 +20,7 @@ setup(
         "console_scripts": [
             "line_guidance = atlantis_gnc.nodes.line_guidance:main",
             "lqg_controller = atlantis_gnc.nodes.lqg_controller:main",
-            "recorder = atlantis_gnc.nodes.recorder:main",
-            "identify = atlantis_gnc.tools.identify:main",
             "design = atlantis_gnc.tools.design:main",
-            "atlantis-identify = atlantis_gnc.tools.identify:main",
             "atlantis-design = atlantis_gnc.tools.design:main",
         ],
     },

@@ -19,7 +19,6 @@ setup(
     entry_points={
         "console_scripts": [
             "plant_sim = atlantis_sim.nodes.plant_sim:main",
-            "id_pilot = atlantis_sim.nodes.id_pilot:main",
         ],
     },
 )

@@ -1,13 +1,12 @@
 import numpy as np
 import pytest
 import yaml
+from gnc_systems import boat_model
 
 from atlantis_gnc.core.errors import ModelFileError
 from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
 from atlantis_gnc.core.lqg import ControllerKind, design_controller, load_controller, save_controller
 from atlantis_gnc.core.statespace import load_model, save_model
-
-from conftest import boat_model
 
 
 def with_observer(model):

@@ -2,7 +2,6 @@ import math
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from atlantis_gnc.core.errors import GeometryError

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from gnc_systems import simulate_records
 
 from atlantis_gnc.core.era import RealizationMethod, era, suggest_order
 from atlantis_gnc.core.errors import (
@@ -13,8 +14,6 @@ from atlantis_gnc.core.identification import identify
 from atlantis_gnc.core.okid import observer_markov_parameters, system_markov_parameters
 from atlantis_gnc.core.records import IoRecord
 from atlantis_gnc.core.validation import validate
-
-from conftest import boat_model, simulate_records
 
 METHODS = [RealizationMethod.ERA, RealizationMethod.ERA_DC]
 

@@ -40,7 +40,7 @@ def kinematic_model(*, speed_mps: float, lever_m: float = PAPER_LEVER_M) -> Stat
         raise ValueError(f"speed_mps must be finite and lever_m positive; found V={speed_mps!r}, L={lever_m!r}")
     a = np.array([[0.0, speed_mps, 0.0], [0.0, 0.0, speed_mps / lever_m], [0.0, 0.0, 0.0]])
     return StateSpaceModel(
-        a=a, b=[[0.0], [0.0], [1.0]], c=np.eye(3), d=np.zeros((3, 1)), dt_s=0.0,
+        a=a, b=np.array([[0.0], [0.0], [1.0]]), c=np.eye(3), d=np.zeros((3, 1)), dt_s=0.0,
         state_names=_STATES, input_names=_INPUTS, output_names=_STATES,
         input_units=("rad/s",), output_units=("m", "rad", "rad"),
         normalization=Normalization.NONE,
@@ -64,7 +64,7 @@ def normalized_kinematic_model(
     a = np.array([[0.0, first, 0.0], [0.0, 0.0, 1.0 / lever_m], [0.0, 0.0, 0.0]])
     units = ("s^2/m", "s/m", "rad") if normalization is Normalization.EXACT else ("s", "s/m", "rad")
     return StateSpaceModel(
-        a=a, b=[[0.0], [0.0], [1.0]], c=np.eye(3), d=np.zeros((3, 1)), dt_s=0.0,
+        a=a, b=np.array([[0.0], [0.0], [1.0]]), c=np.eye(3), d=np.zeros((3, 1)), dt_s=0.0,
         state_names=_STATES, input_names=_INPUTS, output_names=_STATES,
         input_units=("rad/s",), output_units=units, normalization=normalization,
         provenance={"source": "speed-normalized kinematic model, paper eq. (28)", "lever_m": lever_m},

@@ -67,7 +67,8 @@ class SpeedNormalization:
 
     def speed(self, speed_mps: ArrayLike) -> NDArray[np.float64]:
         """V_n = max(V, floor), m/s."""
-        return np.maximum(np.asarray(speed_mps, dtype=float), self.speed_floor_mps)
+        floored: NDArray[np.float64] = np.maximum(np.asarray(speed_mps, dtype=float), self.speed_floor_mps)
+        return floored
 
     def normalize(
         self, cross_track_m: ArrayLike, azimuth_rad: ArrayLike, speed_mps: ArrayLike

@@ -11,7 +11,8 @@ from .errors import NonFiniteError, ShapeError
 
 __all__ = ["as_matrix", "as_vector", "require_finite"]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[Any]
+"""A float (or complex, for poles) array; shapes are given in the docstrings."""
 
 
 def require_finite(name: str, value: FloatArray) -> FloatArray:

@@ -75,13 +75,15 @@ def fit_initial_state(model: StateSpaceModel, u: FloatArray, y: FloatArray) -> F
     for k in range(u.shape[0]):
         obs[k * q:(k + 1) * q] = model.c @ ak
         ak = model.a @ ak
-    return np.linalg.lstsq(obs, (y - forced).reshape(-1), rcond=None)[0]
+    x0: FloatArray = np.linalg.lstsq(obs, (y - forced).reshape(-1), rcond=None)[0]
+    return x0
 
 
 def fit_percent(y: FloatArray, y_hat: FloatArray) -> FloatArray:
     """Normalized fit per output, percent (100 is perfect, 0 is the mean)."""
     spread = np.linalg.norm(y - y.mean(axis=0), axis=0)
-    return 100.0 * (1.0 - np.linalg.norm(y - y_hat, axis=0) / np.where(spread > 0, spread, np.inf))
+    fit: FloatArray = 100.0 * (1.0 - np.linalg.norm(y - y_hat, axis=0) / np.where(spread > 0, spread, np.inf))
+    return fit
 
 
 def validate(model: StateSpaceModel, record: IoRecord) -> ValidationResult:

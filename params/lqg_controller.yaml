@@ -1,0 +1,6 @@
+# lqg_controller: ROS parameters
+/**:
+  ros__parameters:
+    controller_file: ""          # written by atlantis-design; required
+    stale_after_s: 0.5           # s, an older track error (or none for this long) gives the hold command
+    turn_rudder_angle_deg: 15.0  # deg, rudder held during the open-loop turns between lines

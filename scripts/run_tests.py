@@ -1,0 +1,45 @@
+#!/usr/bin/env python3
+"""The whole test suite, run by `make test`: ruff and mypy on the cores, then pytest.
+
+Runs inside the workspace environment (scripts/atlantis.py sets it up). Extra
+arguments go to pytest. Exit code: non-zero when any step fails.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+CORES = [
+    "src/atlantis_gnc/atlantis_gnc/core",
+    "src/atlantis_sim/atlantis_sim/core",
+]
+LINTED = ["src", "scripts", "test", "bench"]
+
+
+def step(title: str, cmd: list[str]) -> int:
+    print(f"==> {title}: {' '.join(cmd)}", flush=True)
+    return subprocess.run(cmd, cwd=ROOT).returncode
+
+
+def main(argv: list[str]) -> int:
+    failures = []
+    if step("ruff", [sys.executable, "-m", "ruff", "check", *LINTED]) != 0:
+        failures.append("ruff")
+    if step("mypy (cores)", [sys.executable, "-m", "mypy", *CORES]) != 0:
+        failures.append("mypy")
+    code = step("pytest", [sys.executable, "-m", "pytest", *argv])
+    if code == 5:
+        print("pytest collected no tests: that is a failure here", flush=True)
+    if code != 0:
+        failures.append("pytest")
+    if failures:
+        print(f"FAILED steps: {', '.join(failures)}", flush=True)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))

@@ -1,0 +1,20 @@
+"""ROS 2 glue shared by the nodes of every Atlantis package: parameters, spinning, QoS, stamps.
+
+Only this subpackage and the node modules import rclpy; the cores never do.
+"""
+
+from .params import ParameterSpec, declare_parameters
+from .qos import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from .spin import run_node
+from .stamps import ns_to_stamp, stamp_to_ns
+
+__all__ = [
+    "ParameterSpec",
+    "declare_parameters",
+    "COMMAND_QOS",
+    "LATCHED_QOS",
+    "SENSOR_QOS",
+    "run_node",
+    "stamp_to_ns",
+    "ns_to_stamp",
+]

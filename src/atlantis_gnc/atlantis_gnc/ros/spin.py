@@ -1,0 +1,56 @@
+"""The main() of every node, as in ros2/demos: spin, shut down cleanly, send the safe command."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+__all__ = ["run_node"]
+
+_SPIN_TIMEOUT_S = 0.1
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """Init rclpy, build the node, spin until Ctrl-C or shutdown, then clean up.
+
+    A node may define ``on_shutdown()`` (an actuator-facing node sends its safe
+    command there); it runs before the node is destroyed. A failure while
+    building the node (a bad parameter or file) is printed and exits 2.
+    """
+    # rclpy's own SIGINT handler would shut the context down before the safe
+    # command could go out; let Python raise KeyboardInterrupt instead.
+    rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    node: Node | None = None
+    try:
+        try:
+            node = factory()
+        except (ValueError, OSError) as exc:
+            print(f"error: {exc}", file=sys.stderr, flush=True)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        # A bounded wait returns to Python often enough for SIGINT to be seen
+        # even when no message arrives (rclpy.spin would block in C).
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            hook = getattr(node, "on_shutdown", None)
+            if callable(hook) and rclpy.ok():
+                hook()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt

@@ -1,0 +1,84 @@
+"""RunMonitor: an in-process node that watches a closed-loop run for scoring.
+
+It collects the measured track error (STE) and the simulator's true state
+(TSE, through the active line's geometry), and the latest sim time. Used by
+the demo and the end-to-end tests; not a GNC node.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from rclpy.context import Context
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from atlantis_gnc.core.guidance import GeoLine
+from atlantis_gnc.ros import COMMAND_QOS, stamp_to_ns
+from atlantis_msgs.msg import ControllerState, RudderCommand, TrackError, TrueState
+
+__all__ = ["RunMonitor", "RunSamples"]
+
+
+@dataclass
+class RunSamples:
+    time_s: list[float] = field(default_factory=list)
+    cross_track_m: list[float] = field(default_factory=list)
+    true_time_s: list[float] = field(default_factory=list)
+    true_cross_track_m: list[float] = field(default_factory=list)
+    true_east_m: list[float] = field(default_factory=list)
+    true_north_m: list[float] = field(default_factory=list)
+    commands_rad_s: list[float] = field(default_factory=list)
+    command_modes: list[int] = field(default_factory=list)
+    controller_status: list[int] = field(default_factory=list)
+
+
+class RunMonitor(Node):
+    def __init__(self, lines: list[GeoLine], *, settle_s: float, context: Context | None = None) -> None:
+        super().__init__("run_monitor", context=context)
+        self.lines = {line.line_id: line for line in lines}
+        self.settle_s = settle_s
+        self.samples = RunSamples()
+        self.sim_time_s = 0.0
+        self.active_line: int | None = None
+        self.tracking_since_s: float | None = None
+        self.create_subscription(Clock, "/clock", self.on_clock, 10)
+        self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, COMMAND_QOS)
+        self.create_subscription(TrueState, "/atlantis/sim/true_state", self.on_true_state, COMMAND_QOS)
+        self.create_subscription(RudderCommand, "/atlantis/rudder/command", self.on_command, COMMAND_QOS)
+        self.create_subscription(ControllerState, "/atlantis/controller/state", self.on_state, COMMAND_QOS)
+
+    def on_clock(self, msg: Clock) -> None:
+        self.sim_time_s = stamp_to_ns(msg.clock) / 1e9
+
+    def scoring(self, t: float) -> bool:
+        return self.tracking_since_s is not None and t - self.tracking_since_s >= self.settle_s
+
+    def on_track_error(self, msg: TrackError) -> None:
+        t = stamp_to_ns(msg.header.stamp) / 1e9
+        tracking = msg.valid and msg.phase == TrackError.PHASE_TRACKING
+        if not tracking or msg.line_id != self.active_line:
+            self.tracking_since_s = t if tracking else None
+            self.active_line = msg.line_id if tracking else None
+        if tracking and self.scoring(t):
+            self.samples.time_s.append(t)
+            self.samples.cross_track_m.append(msg.cross_track_m)
+
+    def on_true_state(self, msg: TrueState) -> None:
+        t = stamp_to_ns(msg.header.stamp) / 1e9
+        self.samples.true_east_m.append(msg.east_m)
+        self.samples.true_north_m.append(msg.north_m)
+        line = self.lines.get(self.active_line) if self.active_line is not None else None
+        if line is None or not self.scoring(t):
+            return
+        east, north, _ = line.plane.to_enu(msg.latitude_deg, msg.longitude_deg)
+        cross_track, _, _ = line.errors(east, north, msg.course_rad)
+        self.samples.true_time_s.append(t)
+        self.samples.true_cross_track_m.append(cross_track)
+
+    def on_command(self, msg: RudderCommand) -> None:
+        self.samples.commands_rad_s.append(msg.rudder_rate_rad_s)
+        self.samples.command_modes.append(msg.mode)
+
+    def on_state(self, msg: ControllerState) -> None:
+        self.samples.controller_status.append(msg.status)
