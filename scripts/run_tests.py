@@ -15,6 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 CORES = [
     "src/atlantis_gnc/atlantis_gnc/core",
     "src/atlantis_sim/atlantis_sim/core",
+    "src/atlantis_can_bridge/atlantis_can_bridge/core",
 ]
 LINTED = ["src", "scripts", "test", "bench"]
 

@@ -7,12 +7,14 @@ import time
 
 import pytest
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.parameter import Parameter
+from std_msgs.msg import Header
 
 from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
 from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_controller
 from atlantis_gnc.nodes.lqg_controller import LqgControllerNode
-from atlantis_gnc.ros import COMMAND_QOS
+from atlantis_gnc.ros import COMMAND_QOS, ns_to_stamp
 from atlantis_msgs.msg import RudderCommand, TrackError
 
 
@@ -29,7 +31,7 @@ class Harness:
         self.node = LqgControllerNode(
             context=context, parameter_overrides=[Parameter("controller_file", value=str(controller_file))]
         )
-        self.probe = self.node.__class__.__mro__[1]("probe", context=context)
+        self.probe = Node("probe", context=context)
         self.commands: list[RudderCommand] = []
         self.probe.create_subscription(RudderCommand, "/atlantis/rudder/command", self.commands.append, COMMAND_QOS)
         self.pub = self.probe.create_publisher(TrackError, "/atlantis/track_error", COMMAND_QOS)
@@ -91,13 +93,10 @@ def test_bad_track_error_gives_the_hold_command(harness, fields):
 
 
 def test_stale_track_error_gives_the_hold_command(harness):
-    stamp = harness.node.get_clock().now().nanoseconds - 2_000_000_000
-    from atlantis_gnc.ros import ns_to_stamp
-
     cmd = harness.send(cross_track_normalized=0.5)
     assert cmd.mode == RudderCommand.MODE_CONTROL
-    msg_stamp = ns_to_stamp(stamp)
-    cmd = harness.send(cross_track_normalized=0.5, header=type(cmd.header)(stamp=msg_stamp))
+    two_seconds_ago = ns_to_stamp(harness.node.get_clock().now().nanoseconds - 2_000_000_000)
+    cmd = harness.send(cross_track_normalized=0.5, header=Header(stamp=two_seconds_ago))
     assert cmd.mode == RudderCommand.MODE_HOLD
 
 

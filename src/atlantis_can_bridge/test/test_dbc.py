@@ -1,0 +1,113 @@
+"""The DBC through cantools: round trips of every message, and every error path, fuzzed."""
+
+from __future__ import annotations
+
+import math
+
+import can
+import numpy as np
+import pytest
+
+from atlantis_can_bridge.core import (
+    CanBridgeError,
+    CanCodec,
+    DatabaseError,
+    FrameEncodeError,
+    FrameLengthError,
+    SignalRangeError,
+    UnknownFrameError,
+)
+
+MODULES = {"GPS", "HEADING", "RUDDER_SENSOR", "RUDDER_ACTUATOR", "HULL_SPEED", "ANEMOMETER", "WING", "GNC"}
+
+
+@pytest.fixture(scope="module")
+def codec() -> CanCodec:
+    return CanCodec()
+
+
+def test_database_describes_every_module_with_a_heartbeat(codec):
+    heartbeats = {n.removeprefix("Heartbeat_") for n in codec.message_names if n.startswith("Heartbeat_")}
+    assert heartbeats == MODULES
+    for name in ("RudderAngle", "Heading", "HullSpeed"):
+        assert codec.cycle_time_s(name) == pytest.approx(0.01)  # 100 Hz
+    assert codec.cycle_time_s("GPS_Position") == pytest.approx(0.1)
+
+
+def test_every_message_round_trips_within_half_a_step(codec):
+    rng = np.random.default_rng(0)
+    for name in codec.message_names:
+        message = codec.db.get_message_by_name(name)
+        for _ in range(50):
+            values = {}
+            for s in message.signals:
+                raw_low = math.ceil(s.minimum / s.scale)
+                raw_high = math.floor(s.maximum / s.scale)
+                values[s.name] = rng.integers(raw_low, raw_high + 1) * s.scale + s.offset
+            frame_id, data = codec.encode(name, values)
+            decoded = codec.decode(frame_id, data)
+            assert decoded.name == name
+            for s in message.signals:
+                assert decoded.signals[s.name] == pytest.approx(values[s.name], abs=s.scale / 2)
+
+
+def test_through_a_real_python_can_bus(codec):
+    frame_id, data = codec.encode("RudderAngle", {"angle_rad": -0.1234})
+    with can.Bus(interface="virtual", channel="dbc-test", receive_own_messages=True) as bus:
+        bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+        received = bus.recv(timeout=1.0)
+    assert received is not None
+    assert codec.decode(received.arbitration_id, bytes(received.data)).signals["angle_rad"] == pytest.approx(-0.1234)
+
+
+def test_unknown_id(codec):
+    with pytest.raises(UnknownFrameError, match="frame id 0x7FF is not in atlantis.dbc"):
+        codec.decode(0x7FF, b"\x00" * 8)
+
+
+def test_wrong_dlc(codec):
+    with pytest.raises(FrameLengthError, match=r"RudderAngle \(0x120\) must have 2 data bytes; found 3"):
+        codec.decode(0x120, b"\x00\x00\x00")
+
+
+def test_out_of_range_value_on_the_bus(codec):
+    raw = (7000).to_bytes(2, "little", signed=True)  # 0.7 rad, the DBC allows 0.6
+    with pytest.raises(SignalRangeError, match=r"RudderAngle.angle_rad = 0.7 is outside \[-0.6, 0.6\] rad"):
+        codec.decode(0x120, raw)
+
+
+def test_encode_refuses_out_of_range_and_non_finite(codec):
+    with pytest.raises(FrameEncodeError, match="RudderCommand"):
+        codec.encode("RudderCommand", {"rudder_rate_rad_s": 1.0, "mode": 0, "counter": 0})
+    with pytest.raises(FrameEncodeError, match="must be finite; found nan"):
+        codec.encode("RudderCommand", {"rudder_rate_rad_s": float("nan"), "mode": 0, "counter": 0})
+
+
+def test_bad_database_file(tmp_path):
+    bad = tmp_path / "bad.dbc"
+    bad.write_text("BO_ this is not a dbc\n")
+    with pytest.raises(DatabaseError, match="cannot load the CAN database"):
+        CanCodec(bad)
+    with pytest.raises(DatabaseError, match="cannot load"):
+        CanCodec(tmp_path / "absent.dbc")
+
+
+def test_fuzz_random_frames_only_raise_bridge_errors(codec):
+    rng = np.random.default_rng(42)
+    ids = [codec.frame_id(n) for n in codec.message_names] + [0x000, 0x123, 0x7FF]
+    outcomes = {"decoded": 0, "rejected": 0}
+    for _ in range(5000):
+        frame_id = int(rng.choice(ids))
+        known = frame_id in {codec.frame_id(n) for n in codec.message_names}
+        length = codec.db.get_message_by_frame_id(frame_id).length if known and rng.random() < 0.7 else int(rng.integers(0, 9))
+        data = rng.integers(0, 256, size=length, dtype=np.uint8).tobytes()
+        try:
+            frame = codec.decode(frame_id, data)
+        except CanBridgeError:
+            outcomes["rejected"] += 1
+            continue
+        outcomes["decoded"] += 1
+        for signal, value in frame.signals.items():
+            low, high = codec.signal_range(frame.name, signal)
+            assert math.isfinite(value) and low <= value <= high
+    assert outcomes["decoded"] > 100 and outcomes["rejected"] > 1000
