@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -24,9 +25,13 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     building the node (a bad parameter or file) is printed and exits 2.
     """
     # rclpy's own SIGINT handler would shut the context down before the safe
-    # command could go out; let Python raise KeyboardInterrupt instead.
+    # command could go out, and an exception raised from a signal handler can
+    # land inside rclpy's C++ message conversion; a flag checked between
+    # bounded waits stops the loop cleanly instead.
     rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _raise_interrupt)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.set())
     node: Node | None = None
     try:
         try:
@@ -36,9 +41,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        # A bounded wait returns to Python often enough for SIGINT to be seen
+        # A bounded wait returns to Python often enough for the flag to be seen
         # even when no message arrives (rclpy.spin would block in C).
-        while rclpy.ok():
+        while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -50,7 +55,3 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
-
-
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
