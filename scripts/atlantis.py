@@ -158,8 +158,7 @@ def ensure_build() -> None:
 
 
 def workspace_env() -> dict[str, str]:
-    """The environment of `source install/setup.bash` over the venv, as a dict."""
-    ensure_build()
+    """The environment of `source install/setup.bash` over the venv (call after ensure_build)."""
     base = venv_env()
     script = f"source {shlex.quote(str(INSTALL / 'setup.bash'))} >/dev/null && env -0"
     out = subprocess.run(["bash", "-c", script], env=base, check=True, capture_output=True).stdout

@@ -94,11 +94,12 @@ def test_bad_database_file(tmp_path):
 
 def test_fuzz_random_frames_only_raise_bridge_errors(codec):
     rng = np.random.default_rng(42)
-    ids = [codec.frame_id(n) for n in codec.message_names] + [0x000, 0x123, 0x7FF]
+    known_ids = {codec.frame_id(n) for n in codec.message_names}
+    ids = sorted(known_ids) + [0x000, 0x123, 0x7FF]
     outcomes = {"decoded": 0, "rejected": 0}
     for _ in range(5000):
         frame_id = int(rng.choice(ids))
-        known = frame_id in {codec.frame_id(n) for n in codec.message_names}
+        known = frame_id in known_ids
         length = codec.db.get_message_by_frame_id(frame_id).length if known and rng.random() < 0.7 else int(rng.integers(0, 9))
         data = rng.integers(0, 256, size=length, dtype=np.uint8).tobytes()
         try:

@@ -104,16 +104,11 @@ def era(
     q, r = markov.shape[1:]
     h0 = block_hankel(markov, alpha=alpha, beta=beta, shift=0)
     h1 = block_hankel(markov, alpha=alpha, beta=beta, shift=1)
-    hsv = np.linalg.svd(h0, compute_uv=False)
     if method is RealizationMethod.ERA:
-        u, s, vt = np.linalg.svd(h0, full_matrices=False)
+        u, hsv, vt = np.linalg.svd(h0, full_matrices=False)
         n = _order(order, hsv, limit=min(h0.shape))
-        un, sn, vn = u[:, :n], s[:n], vt[:n].T
-        s_half, s_mhalf = np.sqrt(sn), 1.0 / np.sqrt(sn)
-        a = (s_mhalf[:, None] * (un.T @ h1 @ vn)) * s_mhalf[None, :]
-        b = (s_half[:, None] * vn.T)[:, :r]
-        c = (un * s_half[None, :])[:q]
-        return Realization(a, b, c, hsv, np.zeros(0), method, alpha, beta, 0)
+        a, left, right = _balanced(u, hsv, vt, h1, n)
+        return Realization(a, right[:, :r], left[:q], hsv, np.zeros(0), method, alpha, beta, 0)
 
     if xi < 0:
         raise ValueError(f"xi must be >= 0; found {xi}")
@@ -130,15 +125,24 @@ def era(
         for j in range(xi + 1):
             hc0[i * size:(i + 1) * size, j * size:(j + 1) * size] = correlations[i + j]
             hc1[i * size:(i + 1) * size, j * size:(j + 1) * size] = correlations[i + j + 1]
+    hsv = np.linalg.svd(h0, compute_uv=False)
     u, s, vt = np.linalg.svd(hc0, full_matrices=False)
     n = _order(order, hsv, limit=min(min(h0.shape), hc0.shape[0]))
-    un, sn, vn = u[:, :n], s[:n], vt[:n].T
-    s_half, s_mhalf = np.sqrt(sn), 1.0 / np.sqrt(sn)
-    a = (s_mhalf[:, None] * (un.T @ hc1 @ vn)) * s_mhalf[None, :]
-    observability = (un * s_half[None, :])[:size]
+    a, left, _ = _balanced(u, s, vt, hc1, n)
+    observability = left[:size]
     c = observability[:q]
     b = (np.linalg.pinv(observability) @ h0)[:, :r]
     return Realization(a, b, c, hsv, s, method, alpha, beta, xi)
+
+
+def _balanced(
+    u: FloatArray, s: FloatArray, vt: FloatArray, shifted: FloatArray, n: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Truncate an SVD U S V' to n: A = S^-1/2 U' H(1) V S^-1/2, U S^1/2, S^1/2 V'."""
+    un, vn = u[:, :n], vt[:n].T
+    s_half = np.sqrt(s[:n])
+    a = (un.T @ shifted @ vn) / np.outer(s_half, s_half)
+    return a, un * s_half[None, :], s_half[:, None] * vn.T
 
 
 def _order(order: int | None, hsv: FloatArray, *, limit: int) -> int:

@@ -15,11 +15,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from .errors import ModelFileError
 
-__all__ = ["read_versioned_yaml", "write_versioned_yaml", "require_keys"]
+__all__ = ["read_versioned_yaml", "write_versioned_yaml", "require_keys", "yaml_safe"]
 
 
 def read_versioned_yaml(path: str | os.PathLike[str], *, file_format: str, version: int) -> dict[str, Any]:
@@ -69,3 +70,18 @@ def write_versioned_yaml(
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def yaml_safe(value: Any) -> Any:
+    """Provenance as YAML-safe builtins (numpy scalars and arrays included)."""
+    if isinstance(value, Mapping):
+        return {str(k): yaml_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [yaml_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    return value

@@ -19,7 +19,7 @@ from .errors import GeometryError
 from .geodesy import LocalTangentPlane
 from .normalization import SpeedNormalization
 
-__all__ = ["GeoLine", "TrackError", "Phase", "track_error", "invalid_track_error", "wrap_angle", "Mission", "MissionStep"]
+__all__ = ["GeoLine", "TrackError", "Phase", "track_error", "course_over_ground", "invalid_track_error", "wrap_angle", "Mission", "MissionStep"]
 
 MIN_LINE_LENGTH_M = 1.0
 
@@ -114,11 +114,10 @@ def track_error(
         return invalid_track_error(line.line_id, phase)
     east, north, _ = line.plane.to_enu(latitude_deg, longitude_deg)
     speed = math.hypot(velocity_east_mps, velocity_north_mps)
-    if speed >= min_course_speed_mps:
-        course = math.atan2(velocity_north_mps, velocity_east_mps)
-    elif heading_rad is not None and math.isfinite(heading_rad):
-        course = heading_rad
-    else:
+    course = course_over_ground(
+        velocity_east_mps, velocity_north_mps, heading_rad=heading_rad, min_course_speed_mps=min_course_speed_mps
+    )
+    if course is None:
         return invalid_track_error(line.line_id, phase)
     y, along, psi = line.errors(east, north, course)
     yn, psin = normalization.normalize(y, psi, speed)
@@ -129,6 +128,17 @@ def track_error(
         normalization_speed_mps=float(normalization.speed(speed)),
         cross_track_normalized=float(yn), azimuth_error_normalized=float(psin),
     )
+
+
+def course_over_ground(
+    velocity_east_mps: float, velocity_north_mps: float, *, heading_rad: float | None, min_course_speed_mps: float
+) -> float | None:
+    """ENU course of the GPS velocity; the heading below `min_course_speed_mps`; None when neither is usable."""
+    if math.hypot(velocity_east_mps, velocity_north_mps) >= min_course_speed_mps:
+        return math.atan2(velocity_north_mps, velocity_east_mps)
+    if heading_rad is not None and math.isfinite(heading_rad):
+        return heading_rad
+    return None
 
 
 def invalid_track_error(line_id: int, phase: Phase = Phase.TRACKING) -> TrackError:

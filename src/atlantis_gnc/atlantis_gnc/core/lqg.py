@@ -22,10 +22,10 @@ from typing import Any
 import numpy as np
 
 from .errors import DesignError, ModelFileError, ShapeError
-from .files import read_versioned_yaml, require_keys, write_versioned_yaml
+from .files import read_versioned_yaml, require_keys, write_versioned_yaml, yaml_safe
 from .lqr import BrysonWeights, design_lqr, is_stable
 from .shapes import FloatArray, as_matrix, as_vector
-from .statespace import StateSpaceModel, _plain
+from .statespace import StateSpaceModel
 
 __all__ = [
     "ControllerKind",
@@ -176,7 +176,7 @@ def save_controller(path: str | os.PathLike[str], design: ControllerDesign) -> P
             "closed_loop_poles": [[float(p.real), float(p.imag)] for p in design.closed_loop_poles],
         },
         "model": design.model.to_dict(),
-        "provenance": _plain({**design.model.provenance, **design.provenance}),
+        "provenance": yaml_safe({**design.model.provenance, **design.provenance}),
     }
     return write_versioned_yaml(path, content, file_format=CONTROLLER_FILE_FORMAT, version=CONTROLLER_FILE_VERSION)
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ModelFileError, NonFiniteError, ShapeError
-from .files import read_versioned_yaml, require_keys, write_versioned_yaml
+from .files import read_versioned_yaml, require_keys, write_versioned_yaml, yaml_safe
 from .normalization import DEFAULT_SPEED_FLOOR_MPS, Normalization, SpeedNormalization
 from .shapes import FloatArray, as_matrix
 
@@ -177,7 +177,7 @@ class StateSpaceModel:
 
 def save_model(path: str | os.PathLike[str], model: StateSpaceModel) -> Path:
     """Write a model file (YAML, versioned); the provenance goes beside the matrices."""
-    content = {"model": model.to_dict(), "provenance": _plain(model.provenance)}
+    content = {"model": model.to_dict(), "provenance": yaml_safe(model.provenance)}
     return write_versioned_yaml(path, content, file_format=MODEL_FILE_FORMAT, version=MODEL_FILE_VERSION)
 
 
@@ -202,17 +202,3 @@ def load_model(path: str | os.PathLike[str], *, require_observer: bool = False) 
         raise ModelFileError(f"{path}: A + G C must be stable; its spectral radius is {radius:.4f}")
     return model
 
-
-def _plain(value: Any) -> Any:
-    """Provenance as YAML-safe builtins (numpy scalars and arrays included)."""
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, Path):
-        return str(value)
-    return value

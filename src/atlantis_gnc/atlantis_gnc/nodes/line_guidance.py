@@ -19,7 +19,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 from atlantis_gnc.core.errors import GeometryError
-from atlantis_gnc.core.guidance import GeoLine, Mission, Phase, invalid_track_error, track_error
+from atlantis_gnc.core.guidance import GeoLine, Mission, Phase, course_over_ground, invalid_track_error, track_error
 from atlantis_gnc.core.guidance import TrackError as TrackErrorRecord
 from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
 from atlantis_gnc.ros import COMMAND_QOS, SENSOR_QOS, ParameterSpec, declare_parameters, run_node, stamp_to_ns
@@ -125,8 +125,8 @@ class LineGuidanceNode(Node):
             return invalid_track_error(step.line.line_id if step.line else 0, step.phase)
         lat, lon = self.fix.latitude, self.fix.longitude
         ve, vn = self.velocity.twist.linear.x, self.velocity.twist.linear.y
-        course = math.atan2(vn, ve) if math.hypot(ve, vn) >= self.min_course_speed_mps else (self.heading_rad or 0.0)
-        step = self.mission.update(latitude_deg=lat, longitude_deg=lon, course_rad=course)
+        course = course_over_ground(ve, vn, heading_rad=self.heading_rad, min_course_speed_mps=self.min_course_speed_mps)
+        step = self.mission.update(latitude_deg=lat, longitude_deg=lon, course_rad=math.nan if course is None else course)
         if step.line is None:
             return invalid_track_error(0, Phase.DONE)
         return track_error(
