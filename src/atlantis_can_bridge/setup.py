@@ -19,6 +19,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "can_bridge = atlantis_can_bridge.nodes.can_bridge:main",
         ],
     },
 )

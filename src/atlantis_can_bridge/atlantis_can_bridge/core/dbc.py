@@ -75,6 +75,14 @@ class CanCodec:
         s = self._message(name).get_signal_by_name(signal)
         return (-math.inf if s.minimum is None else float(s.minimum), math.inf if s.maximum is None else float(s.maximum))
 
+    def saturate(self, name: str, values: Mapping[str, float]) -> dict[str, float]:
+        """`values` clipped to each signal's DBC range, as a sensor saturates at the end of its scale."""
+        out = {}
+        for key, value in values.items():
+            low, high = self.signal_range(name, key)
+            out[key] = min(high, max(low, float(value)))
+        return out
+
     def encode(self, name: str, values: Mapping[str, float]) -> tuple[int, bytes]:
         """(frame id, data) of message `name`; FrameEncodeError for bad values."""
         message = self._message(name)

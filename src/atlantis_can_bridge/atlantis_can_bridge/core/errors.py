@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["CanBridgeError", "DatabaseError", "UnknownFrameError", "FrameLengthError", "SignalRangeError", "FrameEncodeError"]
+__all__ = ["CanBridgeError", "DatabaseError", "UnknownFrameError", "FrameLengthError", "SignalRangeError", "FrameEncodeError", "BusConfigurationError"]
 
 
 class CanBridgeError(Exception):
@@ -27,3 +27,7 @@ class SignalRangeError(CanBridgeError, ValueError):
 
 class FrameEncodeError(CanBridgeError, ValueError):
     """Values that cannot be encoded (missing signal, out of range, not finite)."""
+
+
+class BusConfigurationError(CanBridgeError, ValueError):
+    """A python-can interface, channel or bitrate that cannot be used."""

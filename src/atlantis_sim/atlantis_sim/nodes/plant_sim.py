@@ -1,142 +1,189 @@
-"""plant_sim: the simulated boat, on sim time, for tests and demos.
+"""plant_sim: the simulated boat and its CAN modules, on sim time, for tests and demos.
 
-Publishes   /clock (rosgraph_msgs/Clock), the sensor topics the CAN bridge
-            publishes on the boat (/atlantis/gps/fix, /atlantis/gps/velocity,
-            /atlantis/rudder/angle, /atlantis/heading, /atlantis/water_speed),
-            /atlantis/sim/true_state (scoring only: no GNC node subscribes to it)
-Subscribes  /atlantis/rudder/command
+CAN bus    sends each sensor module's frames through the DBC at their cycle
+           times (GPS, heading, rudder angle sensor, hull speed, anemometer,
+           wing tail) and each module's 1 Hz heartbeat with its rolling
+           counter; takes RudderCommand frames for the rudder actuator
+           (without one for `command_timeout_s` the actuator holds).
+Publishes  /clock (rosgraph_msgs/Clock): every other node runs on sim time;
+           /atlantis/sim/true_state (scoring only: no GNC node subscribes).
 
-Runs `speed_factor` times faster than the wall clock; its own timers are on
-the wall clock (it is the clock source), every stamp it writes is sim time.
-The physics is atlantis_sim.core.plant.
+Integrates at 100 Hz, `speed_factor` times faster than the wall clock; its
+timer is on the steady clock (it is the clock source). Every level of the
+plant (atlantis_sim.core.plant.PlantParameters) is a parameter `plant.<name>`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
+import can
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import TwistStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import NavSatFix, NavSatStatus
 from std_msgs.msg import Header
 
+from atlantis_can_bridge.core.bus import BusConfig
+from atlantis_can_bridge.core.command_gate import CommandMode
+from atlantis_can_bridge.core.dbc import CanCodec
+from atlantis_can_bridge.core.errors import CanBridgeError
 from atlantis_gnc.core.geodesy import LocalTangentPlane
-from atlantis_gnc.ros import COMMAND_QOS, SENSOR_QOS, ParameterSpec, declare_parameters, ns_to_stamp, run_node
-from atlantis_msgs.msg import Heading, RudderAngle, RudderCommand, TrueState, WaterSpeed
-from atlantis_sim.core.plant import CatamaranPlant, PlantParameters, PlantState
+from atlantis_gnc.ros import COMMAND_QOS, ParameterSpec, declare_parameters, ns_to_stamp, run_node
+from atlantis_msgs.msg import TrueState
+from atlantis_sim.core.plant import CatamaranPlant, PlantParameters, PlantState, Propulsion, SensorReadings
 
-__all__ = ["PlantSimNode", "main", "PARAMETERS"]
+__all__ = ["PlantSimNode", "main", "PARAMETERS", "SIM_MODULES"]
+
+SIM_MODULES = ("GPS", "HEADING", "RUDDER_SENSOR", "RUDDER_ACTUATOR", "HULL_SPEED", "ANEMOMETER", "WING")
+"""The boat's modules the simulator plays (every one but the GNC computer)."""
 
 PARAMETERS = (
     ParameterSpec("speed_factor", 10.0, "sim seconds per wall second", 0.1, 100.0, read_only=True),
-    ParameterSpec("wall_tick_s", 0.01, "wall-clock period of the integration timer, s", 0.001, 0.1, read_only=True),
+    ParameterSpec("wall_tick_s", 0.005, "wall-clock period of the integration timer, s", 0.001, 0.1, read_only=True),
+    ParameterSpec("interface", "virtual", "python-can interface of the simulated bus", read_only=True),
+    ParameterSpec("channel", "atlantis", "python-can channel of the simulated bus", read_only=True),
+    ParameterSpec("dbc_file", "", "CAN database; empty for the one shipped in atlantis_can_bridge", read_only=True),
     ParameterSpec("origin_latitude_deg", 36.8, "latitude of the sim ENU origin, deg", -89.0, 89.0, read_only=True),
     ParameterSpec("origin_longitude_deg", -121.8, "longitude of the sim ENU origin, deg", -180.0, 180.0, read_only=True),
     ParameterSpec("initial_east_m", 0.0, "start position east of the origin, m", read_only=True),
     ParameterSpec("initial_north_m", 0.0, "start position north of the origin, m", read_only=True),
     ParameterSpec("initial_yaw_deg", 0.0, "start heading, ENU yaw, deg", -360.0, 360.0, read_only=True),
-    ParameterSpec("cruise_speed_mps", 2.0, "speed through the water under the trolling motor, m/s", 0.0, 10.0, read_only=True),
-    ParameterSpec("current_east_mps", 0.0, "water current, east component, m/s", -2.0, 2.0, read_only=True),
-    ParameterSpec("current_north_mps", 0.0, "water current, north component, m/s", -2.0, 2.0, read_only=True),
-    ParameterSpec("gps_error_std_m", 0.36, "slowly varying GPS position error, m (1 sigma)", 0.0, 10.0, read_only=True),
-    ParameterSpec("seed", 0, "seed of every random source", 0, 2**31 - 1, read_only=True),
-    ParameterSpec("gps_period_s", 0.1, "GPS fix and velocity period, s", 0.01, 1.0, read_only=True),
-    ParameterSpec("sensor_period_s", 0.05, "rudder angle, heading, water speed period, s", 0.01, 1.0, read_only=True),
-    ParameterSpec("true_state_period_s", 0.1, "true-state period, s", 0.01, 1.0, read_only=True),
-    ParameterSpec("command_timeout_s", 0.5, "without a command for this long the rudder holds, s (sim time)", 0.05, 10.0),
+    ParameterSpec("true_state_period_s", 0.1, "true-state period, s (sim time)", 0.01, 1.0, read_only=True),
+    ParameterSpec("command_timeout_s", 0.5, "without a rudder command frame for this long the actuator holds, s (sim)", 0.05, 10.0),
 )
+
+
+def plant_parameter_specs() -> tuple[ParameterSpec, ...]:
+    """One read-only parameter `plant.<field>` per level of PlantParameters (SI, radians)."""
+    specs = []
+    for f in dataclasses.fields(PlantParameters):
+        default = getattr(PlantParameters(), f.name)
+        if isinstance(default, Propulsion):
+            default = default.value
+        specs.append(ParameterSpec(f"plant.{f.name}", default, f"plant level {f.name} (SI units, radians)", read_only=True))
+    return tuple(specs)
 
 
 class PlantSimNode(Node):
     def __init__(self, **node_options: Any) -> None:
         super().__init__("plant_sim", **node_options)
-        p = declare_parameters(self, PARAMETERS)
+        p = declare_parameters(self, PARAMETERS + plant_parameter_specs())
         self.p = p
+        plant_values = {f.name: p[f"plant.{f.name}"] for f in dataclasses.fields(PlantParameters)}
+        try:
+            plant_values["propulsion"] = Propulsion(plant_values["propulsion"])
+        except ValueError as exc:
+            raise ValueError(f"parameter plant.propulsion must be one of {[m.value for m in Propulsion]}; "
+                             f"found {plant_values['propulsion']!r}") from exc
+        params = PlantParameters(**plant_values)
         self.plane = LocalTangentPlane(p["origin_latitude_deg"], p["origin_longitude_deg"])
-        self.plant = CatamaranPlant(
-            PlantParameters(
-                cruise_speed_mps=p["cruise_speed_mps"], current_east_mps=p["current_east_mps"],
-                current_north_mps=p["current_north_mps"], gps_slow_error_std_m=p["gps_error_std_m"], seed=p["seed"],
-            ),
-            PlantState(east_m=p["initial_east_m"], north_m=p["initial_north_m"], yaw_rad=math.radians(p["initial_yaw_deg"]),
-                       water_speed_mps=p["cruise_speed_mps"]),
+        self.plant = CatamaranPlant(params)
+        self.plant.state = dataclasses.replace(
+            self.plant.state, east_m=p["initial_east_m"], north_m=p["initial_north_m"],
+            yaw_rad=math.radians(p["initial_yaw_deg"]),
         )
-        self.steps_per_tick = max(1, round(p["speed_factor"] * p["wall_tick_s"] / self.plant.params.step_s))
+        self.codec = CanCodec(p["dbc_file"] or None)
+        self.bus = BusConfig(p["interface"], p["channel"]).open()
+        self.command_id = self.codec.frame_id("RudderCommand")
+        self.schedule = {
+            name: [0.0, self.codec.cycle_time_s(name)]
+            for name in self.codec.message_names if self.codec.sender(name) in SIM_MODULES
+        }
+        self.heartbeat_counters = dict.fromkeys(SIM_MODULES, 0)
+        self.gps_counter = 0
+        self.steps_per_tick = max(1, round(p["speed_factor"] * p["wall_tick_s"] / params.step_s))
         self.command_rad_s = 0.0
         self.command_time_s = -math.inf
-        self.next_gps_s = self.next_sensor_s = self.next_truth_s = 0.0
+        self.bad_command_frames = 0
+        self.next_truth_s = 0.0
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
-        self.fix_pub = self.create_publisher(NavSatFix, "/atlantis/gps/fix", SENSOR_QOS)
-        self.vel_pub = self.create_publisher(TwistStamped, "/atlantis/gps/velocity", SENSOR_QOS)
-        self.rudder_pub = self.create_publisher(RudderAngle, "/atlantis/rudder/angle", SENSOR_QOS)
-        self.heading_pub = self.create_publisher(Heading, "/atlantis/heading", SENSOR_QOS)
-        self.speed_pub = self.create_publisher(WaterSpeed, "/atlantis/water_speed", SENSOR_QOS)
         self.truth_pub = self.create_publisher(TrueState, "/atlantis/sim/true_state", COMMAND_QOS)
-        self.create_subscription(RudderCommand, "/atlantis/rudder/command", self.on_command, COMMAND_QOS)
         self.create_timer(p["wall_tick_s"], self.on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f"{params.propulsion.value}, seed {params.seed}, on CAN {p['interface']}:{p['channel']}, {p['speed_factor']:g}x"
+        )
 
-    def on_command(self, msg: RudderCommand) -> None:
-        if math.isfinite(msg.rudder_rate_rad_s):
-            self.command_rad_s = msg.rudder_rate_rad_s
+    def receive_commands(self) -> None:
+        """Drain the bus: the rudder actuator takes the latest valid RudderCommand frame."""
+        while True:
+            msg = self.bus.recv(timeout=0.0)
+            if msg is None:
+                return
+            if msg.arbitration_id != self.command_id or msg.is_error_frame:
+                continue
+            try:
+                signals = self.codec.decode(msg.arbitration_id, bytes(msg.data)).signals
+            except CanBridgeError:
+                self.bad_command_frames += 1
+                continue
+            hold = int(signals["mode"]) == CommandMode.HOLD
+            self.command_rad_s = 0.0 if hold else signals["rudder_rate_rad_s"]
             self.command_time_s = self.plant.state.time_s
 
     def on_tick(self) -> None:
+        self.receive_commands()
         for _ in range(self.steps_per_tick):
             fresh = self.plant.state.time_s - self.command_time_s <= self.p["command_timeout_s"]
             state = self.plant.step(self.command_rad_s if fresh else 0.0)
-            self.publish_due(state)
+            self.send_due(state.time_s)
+            if state.time_s + 1e-9 >= self.next_truth_s:
+                self.next_truth_s += self.p["true_state_period_s"]
+                self.truth_pub.publish(self.true_state(state, ns_to_stamp(round(state.time_s * 1e9))))
         clock = ClockMsg()
         clock.clock = ns_to_stamp(round(self.plant.state.time_s * 1e9))
         self.clock_pub.publish(clock)
 
-    def publish_due(self, state: PlantState) -> None:
-        t = state.time_s
-        stamp = ns_to_stamp(round(t * 1e9))
-        if t + 1e-9 >= self.next_gps_s:
-            self.next_gps_s += self.p["gps_period_s"]
-            s = self.plant.sensors()
+    def send_due(self, t: float) -> None:
+        due = [name for name, (next_s, _) in self.schedule.items() if t + 1e-9 >= next_s]
+        if not due:
+            return
+        s = self.plant.sensors()
+        for name in due:
+            entry = self.schedule[name]
+            entry[0] += entry[1]
+            frame_id, data = self.codec.encode(name, self.codec.saturate(name, self.frame_values(name, s)))
+            self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+
+    def frame_values(self, name: str, s: SensorReadings) -> dict[str, float]:
+        if name.startswith("Heartbeat_"):
+            module = name.removeprefix("Heartbeat_")
+            self.heartbeat_counters[module] = (self.heartbeat_counters[module] + 1) % 256
+            return {"counter": self.heartbeat_counters[module], "status": 0}
+        if name == "GPS_Position":
             lat, lon, _ = self.plane.to_geodetic(s.gps_east_m, s.gps_north_m)
-            fix = NavSatFix()
-            fix.header.stamp, fix.header.frame_id = stamp, "gps"
-            fix.status.status, fix.status.service = NavSatStatus.STATUS_GBAS_FIX, NavSatStatus.SERVICE_GPS
-            fix.latitude, fix.longitude = lat, lon
-            fix.position_covariance_type = NavSatFix.COVARIANCE_TYPE_APPROXIMATED
-            var = self.p["gps_error_std_m"] ** 2
-            fix.position_covariance = [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, 4 * var]
-            self.fix_pub.publish(fix)
-            vel = TwistStamped()
-            vel.header.stamp, vel.header.frame_id = stamp, "enu"
-            vel.twist.linear.x, vel.twist.linear.y = s.gps_velocity_east_mps, s.gps_velocity_north_mps
-            self.vel_pub.publish(vel)
-        if t + 1e-9 >= self.next_sensor_s:
-            self.next_sensor_s += self.p["sensor_period_s"]
-            s = self.plant.sensors()
-            self.rudder_pub.publish(RudderAngle(header=_header(stamp, "rudder"), angle_rad=s.rudder_angle_rad))
-            self.heading_pub.publish(Heading(header=_header(stamp, "base_link"), yaw_rad=s.heading_rad))
-            self.speed_pub.publish(WaterSpeed(header=_header(stamp, "base_link"), speed_mps=s.water_speed_mps))
-        if t + 1e-9 >= self.next_truth_s:
-            self.next_truth_s += self.p["true_state_period_s"]
-            self.truth_pub.publish(self.true_state(state, stamp))
+            return {"latitude_deg": lat, "longitude_deg": lon}
+        if name == "GPS_Velocity":
+            self.gps_counter = (self.gps_counter + 1) % 256
+            return {"velocity_east_mps": s.gps_velocity_east_mps, "velocity_north_mps": s.gps_velocity_north_mps,
+                    "fix_status": 2, "satellites": 9, "counter": self.gps_counter}
+        if name == "Heading":
+            return {"yaw_rad": s.heading_rad, "yaw_rate_rad_s": s.yaw_rate_rad_s}
+        if name == "RudderAngle":
+            return {"angle_rad": s.rudder_angle_rad}
+        if name == "HullSpeed":
+            return {"speed_mps": s.water_speed_mps}
+        if name == "ApparentWind":
+            return {"speed_mps": s.apparent_wind_speed_mps, "angle_rad": s.apparent_wind_angle_rad}
+        if name == "WingTail":
+            return {"tail_angle_rad": s.wing_tail_angle_rad}
+        raise KeyError(f"plant_sim does not know how to fill {name}")
 
     def true_state(self, s: PlantState, stamp: Time) -> TrueState:
         lat, lon, _ = self.plane.to_geodetic(s.east_m, s.north_m)
-        ve, vn = s.velocity_enu_mps
-        ve += self.plant.params.current_east_mps
-        vn += self.plant.params.current_north_mps
+        ve, vn = self.plant.ground_velocity_enu_mps()
         return TrueState(
-            header=_header(stamp, "enu"), east_m=s.east_m, north_m=s.north_m, latitude_deg=lat, longitude_deg=lon,
-            yaw_rad=s.yaw_rad, yaw_rate_rad_s=s.yaw_rate_rad_s, course_rad=math.atan2(vn, ve),
-            speed_over_ground_mps=math.hypot(ve, vn), water_speed_mps=s.water_speed_mps, sway_mps=0.0,
-            rudder_angle_rad=s.rudder_angle_rad, rudder_rate_rad_s=s.rudder_rate_rad_s, wind_speed_mps=0.0,
+            header=Header(stamp=stamp, frame_id="enu"), east_m=s.east_m, north_m=s.north_m, latitude_deg=lat,
+            longitude_deg=lon, yaw_rad=s.yaw_rad, yaw_rate_rad_s=s.yaw_rate_rad_s, course_rad=math.atan2(vn, ve),
+            speed_over_ground_mps=math.hypot(ve, vn), water_speed_mps=s.water_speed_mps, sway_mps=s.sway_mps,
+            rudder_angle_rad=s.rudder_angle_rad, rudder_rate_rad_s=s.rudder_rate_rad_s, wind_speed_mps=s.wind_speed_mps,
         )
 
-
-def _header(stamp: Time, frame_id: str) -> Header:
-    return Header(stamp=stamp, frame_id=frame_id)
+    def destroy_node(self) -> None:
+        self.bus.shutdown()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

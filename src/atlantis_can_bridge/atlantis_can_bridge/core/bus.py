@@ -1,0 +1,83 @@
+"""Opening a python-can bus, and getting it back after bus-off or a lost interface.
+
+On the boat the interface is socketcan (can0); in tests python-can's virtual
+bus (one process) or udp_multicast (across processes, inside a private
+network namespace only). A lost bus is reopened with exponential back-off,
+so a flapping interface does not spin the CPU.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import can
+
+from .errors import BusConfigurationError
+
+__all__ = ["BusConfig", "ReconnectBackoff", "is_bus_off", "CAN_ERR_BUSOFF", "CAN_ERR_RESTARTED"]
+
+CAN_ERR_BUSOFF = 0x40
+"""Linux SocketCAN error class bit (linux/can/error.h) of an error frame: the controller went bus-off."""
+CAN_ERR_RESTARTED = 0x100
+"""Error class bit: the controller restarted after bus-off."""
+
+_NO_BITRATE = {"virtual", "udp_multicast", "socketcan"}  # socketcan's bitrate is set with `ip link`
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """python-can interface, channel and bitrate (bit/s)."""
+
+    interface: str
+    channel: str
+    bitrate: int = 1_000_000
+
+    def __post_init__(self) -> None:
+        if self.interface not in can.VALID_INTERFACES:
+            raise BusConfigurationError(
+                f"CAN interface {self.interface!r} is not a python-can interface; expected one of {sorted(can.VALID_INTERFACES)}"
+            )
+        if not self.channel:
+            raise BusConfigurationError(f"CAN interface {self.interface!r} needs a channel; found an empty one")
+        if self.bitrate <= 0:
+            raise BusConfigurationError(f"CAN bitrate must be positive; found {self.bitrate}")
+
+    def open(self) -> can.BusABC:
+        """Open the bus; can.CanError or OSError when it cannot be opened now."""
+        kwargs: dict[str, Any] = {"interface": self.interface, "channel": self.channel}
+        if self.interface not in _NO_BITRATE:
+            kwargs["bitrate"] = self.bitrate
+        return can.Bus(**kwargs)
+
+    def describe(self) -> str:
+        return f"{self.interface}:{self.channel}"
+
+
+@dataclass
+class ReconnectBackoff:
+    """Delay before the next attempt: initial_s, doubling per failure, at most max_s."""
+
+    initial_s: float = 0.1
+    max_s: float = 5.0
+    failures: int = 0
+    next_attempt_s: float = -math.inf
+
+    def due(self, now_s: float) -> bool:
+        return now_s >= self.next_attempt_s
+
+    def failed(self, now_s: float) -> float:
+        delay = min(self.max_s, self.initial_s * 2.0 ** self.failures)
+        self.failures += 1
+        self.next_attempt_s = now_s + delay
+        return delay
+
+    def succeeded(self) -> None:
+        self.failures = 0
+        self.next_attempt_s = -math.inf
+
+
+def is_bus_off(msg: can.Message) -> bool:
+    """An error frame that reports bus-off (SocketCAN error class)."""
+    return bool(msg.is_error_frame and msg.arbitration_id & CAN_ERR_BUSOFF)

@@ -1,0 +1,91 @@
+"""The last gate before the rudder actuator: nothing garbage reaches the boat.
+
+A rudder-rate command from a GNC node is sent only when it is finite, known
+(mode CONTROL, HOLD or OPEN_LOOP) and fresh; it is clamped to the actuator's
+rate limit (the DBC's range of RudderCommand.rudder_rate_rad_s). When no
+valid command has come for `timeout_s`, the gate gives the safe command:
+hold the rudder (rate 0, mode HOLD), and says so.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+
+__all__ = ["CommandMode", "GateDecision", "RudderCommandGate"]
+
+
+class CommandMode(enum.IntEnum):
+    """atlantis_msgs/RudderCommand modes; the DBC's RudderCommand.mode."""
+
+    CONTROL = 0
+    HOLD = 1
+    OPEN_LOOP = 2
+
+
+@dataclass(frozen=True)
+class GateDecision:
+    """What goes on the bus: rate rad/s, mode; `safe` when it is the hold command."""
+
+    rudder_rate_rad_s: float
+    mode: CommandMode
+    safe: bool
+    clamped: bool
+    reason: str
+
+
+@dataclass
+class RudderCommandGate:
+    """Checks, clamps and times out rudder-rate commands. Times in seconds on the bridge's clock."""
+
+    rate_limit_rad_s: float
+    timeout_s: float
+    last_valid_s: float = -math.inf
+    last: GateDecision | None = None
+    rejected: Counter[str] = field(default_factory=Counter)
+    clamped: int = 0
+    safe_sent: int = 0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.rate_limit_rad_s) and self.rate_limit_rad_s > 0):
+            raise ValueError(f"rate_limit_rad_s must be positive; found {self.rate_limit_rad_s!r}")
+        if not (math.isfinite(self.timeout_s) and self.timeout_s > 0):
+            raise ValueError(f"timeout_s must be positive; found {self.timeout_s!r}")
+
+    def command(self, rudder_rate_rad_s: float, mode: int, stamp_s: float, now_s: float) -> GateDecision | None:
+        """A command as received; None when it is rejected (nothing is sent for it)."""
+        if not math.isfinite(rudder_rate_rad_s):
+            self.rejected["non_finite"] += 1
+            return None
+        try:
+            checked_mode = CommandMode(mode)
+        except ValueError:
+            self.rejected["unknown_mode"] += 1
+            return None
+        if not math.isfinite(stamp_s) or now_s - stamp_s > self.timeout_s:
+            self.rejected["stale"] += 1
+            return None
+        if stamp_s - now_s > self.timeout_s:
+            self.rejected["from_the_future"] += 1
+            return None
+        rate = rudder_rate_rad_s if checked_mode is not CommandMode.HOLD else 0.0
+        clamped = abs(rate) > self.rate_limit_rad_s
+        if clamped:
+            self.clamped += 1
+            rate = math.copysign(self.rate_limit_rad_s, rate)
+        self.last_valid_s = now_s
+        self.last = GateDecision(rate, checked_mode, False, clamped, "clamped to the actuator limit" if clamped else "")
+        return self.last
+
+    def expired(self, now_s: float) -> bool:
+        return now_s - self.last_valid_s > self.timeout_s
+
+    def safe(self, now_s: float) -> GateDecision:
+        """The hold command, with why."""
+        self.safe_sent += 1
+        since = now_s - self.last_valid_s
+        reason = "no valid command yet" if not math.isfinite(since) else f"no valid command for {since:.2f} s"
+        self.last = GateDecision(0.0, CommandMode.HOLD, True, False, reason)
+        return self.last
