@@ -6,6 +6,7 @@
     bitrate: 1000000             # bit/s (socketcan: set with `ip link set can0 type can bitrate 1000000`)
     dbc_file: ""                 # empty: the DBC shipped in atlantis_can_bridge/data/atlantis.dbc
     command_timeout_s: 0.5       # s, without a valid rudder command for this long: send hold
+    command_max_age_s: 1.0       # s, a command answering an older measurement is refused
     diagnostics_period_s: 1.0    # s
     reconnect_initial_s: 0.1     # s, first delay before reopening a lost bus (doubles per failure)
     reconnect_max_s: 5.0         # s

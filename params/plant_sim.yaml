@@ -1,19 +1,53 @@
-# plant_sim: ROS parameters of the simulated boat
+# plant_sim: ROS parameters of the simulated boat and its CAN modules
+# (ros2 run atlantis_sim plant_sim --ros-args --params-file params/plant_sim.yaml)
 /**:
   ros__parameters:
     speed_factor: 10.0           # sim seconds per wall second
-    wall_tick_s: 0.01            # s, wall-clock period of the integration timer
+    wall_tick_s: 0.005           # s, wall-clock period of the integration timer
+    interface: virtual           # python-can interface of the simulated bus (udp_multicast across processes)
+    channel: atlantis
+    dbc_file: ""
     origin_latitude_deg: 36.8    # deg, Monterey Bay
     origin_longitude_deg: -121.8
     initial_east_m: 0.0
     initial_north_m: 0.0
     initial_yaw_deg: 0.0
-    cruise_speed_mps: 2.0        # m/s, trolling motor
-    current_east_mps: 0.0
-    current_north_mps: 0.0
-    gps_error_std_m: 0.36        # m, slowly varying DGPS error (the paper's navigation sensor error)
-    seed: 0
-    gps_period_s: 0.1            # s
-    sensor_period_s: 0.05        # s
-    true_state_period_s: 0.1     # s
-    command_timeout_s: 0.5       # s, sim time
+    true_state_period_s: 0.1     # s (sim)
+    command_timeout_s: 0.5       # s (sim), the rudder actuator holds without commands
+    plant:                       # atlantis_sim.core.plant.PlantParameters: SI units, angles in radians
+      lever_m: 3.62
+      yaw_lag_s: 0.6
+      speed_lag_s: 5.0
+      sway_lag_s: 2.0
+      step_s: 0.01
+      seed: 0
+      rudder_rate_limit_rad_s: 0.436332
+      rudder_angle_limit_rad: 0.436332
+      propulsion: trolling_motor
+      cruise_speed_mps: 2.0
+      motor_cant_rad: 0.785398
+      motor_sway_per_speed: 0.025
+      motor_yaw_rate_per_speed_rad_m: 0.0026
+      wind_mean_mps: 6.0
+      wind_gust_std_mps: 1.6
+      wind_gust_correlation_s: 8.0
+      wind_from_rad: 1.570796
+      wing_speed_per_wind: 0.4
+      wing_max_speed_mps: 5.0
+      wing_leeway_rad: 0.05236
+      wing_tail_trim_rad: 0.139626
+      current_east_mps: 0.0
+      current_north_mps: 0.0
+      wave_yaw_rate_std_rad_s: 0.013963
+      wave_sway_std_mps: 0.03
+      wave_correlation_s: 1.5
+      gps_slow_error_std_m: 0.36
+      gps_slow_error_correlation_s: 30.0
+      gps_fast_noise_std_m: 0.02
+      gps_velocity_noise_std_mps: 0.03
+      heading_noise_std_rad: 0.008727
+      yaw_rate_noise_std_rad_s: 0.005236
+      rudder_angle_noise_std_rad: 0.003491
+      hull_speed_noise_std_mps: 0.15
+      wind_speed_noise_std_mps: 0.2
+      wind_angle_noise_std_rad: 0.034907

@@ -154,7 +154,17 @@ def ensure_build() -> None:
         fail(f"colcon build failed (exit {proc.returncode}); the logs are under {ROOT / 'log'}/latest_build")
     STAMP_BUILD.parent.mkdir(parents=True, exist_ok=True)
     STAMP_BUILD.write_text(wanted + "\n")
+    link_tools()
     say(f"workspace built in {time.monotonic() - started:.0f} s")
+
+
+def link_tools() -> None:
+    """Put the offline tools (atlantis-identify, atlantis-design, ...) on the venv's PATH."""
+    for tool in INSTALL.glob("*/lib/*/atlantis-*"):
+        link = VENV / "bin" / tool.name
+        if link.is_symlink() or link.exists():
+            link.unlink()
+        link.symlink_to(tool)
 
 
 def workspace_env() -> dict[str, str]:
@@ -240,9 +250,10 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser("test", help="run the whole test suite (options go to pytest)")
     sub.add_parser("bench", help="run the benchmarks; they print figures")
     sub.add_parser("run", help="run a command in the workspace environment (no namespace)")
+    sub.add_parser("netns", help="run a command in the workspace environment inside the private network namespace")
     sub.add_parser("shell", help="print the lines that set up this environment in a shell")
     args, extra = parser.parse_known_args(argv)
-    if extra and args.command not in ("demo", "test", "bench", "run"):
+    if extra and args.command not in ("demo", "test", "bench", "run", "netns"):
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     extra = extra[1:] if extra[:1] == ["--"] else extra
 
@@ -259,11 +270,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "bench":
         return run_in_workspace([str(venv_python()), str(ROOT / "scripts" / "bench.py"), *extra],
                                 private_net=True, argv=argv)
-    if args.command == "run":
+    if args.command in ("run", "netns"):
         cmd = extra
         if not cmd:
-            fail("run needs a command, e.g. scripts/atlantis.py run -- python -c 'import rclpy'")
-        return run_in_workspace(cmd, private_net=False, argv=argv)
+            fail(f"{args.command} needs a command, e.g. scripts/atlantis.py {args.command} -- python -c 'import rclpy'")
+        return run_in_workspace(cmd, private_net=args.command == "netns", argv=argv)
     if args.command == "shell":
         ensure_build()
         print(f"source {shlex.quote(str(VENV / 'bin' / 'activate'))}")

@@ -22,6 +22,9 @@ setup(
             "lqg_controller = atlantis_gnc.nodes.lqg_controller:main",
             "design = atlantis_gnc.tools.design:main",
             "atlantis-design = atlantis_gnc.tools.design:main",
+            "identify = atlantis_gnc.tools.identify:main",
+            "atlantis-identify = atlantis_gnc.tools.identify:main",
+            "recorder = atlantis_gnc.nodes.recorder:main",
         ],
     },
 )

@@ -19,6 +19,7 @@ setup(
     entry_points={
         "console_scripts": [
             "plant_sim = atlantis_sim.nodes.plant_sim:main",
+            "identification_pilot = atlantis_sim.nodes.identification_pilot:main",
         ],
     },
 )

@@ -1,17 +1,21 @@
-"""One closed-loop run in simulation across real node processes, scored.
+"""One simulated run of the onboard graph across real node processes, watched and scored.
 
-plant_sim, line_guidance and lqg_controller each run in their own process
-(:mod:`atlantis_gnc.graph`); this process watches the run with a RunMonitor
-node and stops everything at the end, on failure too.
+plant_sim (the boat and its CAN modules) and can_bridge share a python-can
+bus (udp_multicast across processes, so only inside a private network
+namespace); line_guidance and either lqg_controller or the identification
+pilot close the loop over DDS; a recorder can write the run to a bag. This
+process watches with a RunMonitor node, stops everything at the end (on
+failure too) and scores the run (STE from the GPS, TSE from the true state).
 """
 
 from __future__ import annotations
 
+import enum
 import math
 import os
 import time
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
@@ -24,75 +28,128 @@ from atlantis_gnc.graph import GraphError, NodeSpec, node_graph
 from atlantis_sim.core.scoring import CrossTrackScore, score
 from atlantis_sim.nodes.run_monitor import RunMonitor, RunSamples
 
-__all__ = ["ClosedLoopRun", "run_closed_loop", "straight_line"]
+__all__ = ["Driver", "SimRun", "ClosedLoopRun", "run_sim", "straight_line", "back_and_forth", "UDP_MULTICAST_GROUP"]
+
+UDP_MULTICAST_GROUP = "239.74.163.2"
+"""python-can's default IPv4 group; routed to loopback inside the private namespace."""
+
+
+class Driver(enum.Enum):
+    CONTROLLER = "lqg_controller"
+    PILOT = "identification_pilot"
+
+
+@dataclass(frozen=True)
+class SimRun:
+    """What to run: the mission, for how long, who steers, what to record."""
+
+    lines: Sequence[GeoLine]
+    duration_s: float
+    driver: Driver = Driver.CONTROLLER
+    controller_file: Path | None = None
+    record_bag: Path | None = None
+    settle_s: float = 30.0
+    sim: Mapping[str, object] = field(default_factory=dict)
+    guidance: Mapping[str, object] = field(default_factory=dict)
+    pilot: Mapping[str, object] = field(default_factory=dict)
+    can_interface: str = "udp_multicast"
+    can_channel: str = UDP_MULTICAST_GROUP
+    wall_timeout_s: float = 300.0
+    stop_when_done: bool = True
 
 
 @dataclass(frozen=True)
 class ClosedLoopRun:
-    score: CrossTrackScore
+    score: CrossTrackScore | None
     samples: RunSamples
     exit_codes: Mapping[str, int]
     wall_s: float
     sim_s: float
 
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_s / max(self.wall_s, 1e-9)
 
-def straight_line(origin_deg: tuple[float, float], *, length_m: float, azimuth_rad: float = 0.0, line_id: int = 1) -> GeoLine:
-    """A line from the origin, `length_m` long, at ENU azimuth `azimuth_rad`."""
+
+def straight_line(origin_deg: tuple[float, float], *, length_m: float, azimuth_rad: float = 0.0, line_id: int = 1,
+                  start_enu_m: tuple[float, float] = (0.0, 0.0)) -> GeoLine:
+    """A line `length_m` long at ENU azimuth `azimuth_rad`, from `start_enu_m` in the frame at `origin_deg`."""
     plane = LocalTangentPlane(*origin_deg)
-    lat, lon, _ = plane.to_geodetic(length_m * math.cos(azimuth_rad), length_m * math.sin(azimuth_rad))
-    return GeoLine(line_id, origin_deg[0], origin_deg[1], lat, lon)
+    e0, n0 = start_enu_m
+    lat0, lon0, _ = plane.to_geodetic(e0, n0)
+    lat1, lon1, _ = plane.to_geodetic(e0 + length_m * math.cos(azimuth_rad), n0 + length_m * math.sin(azimuth_rad))
+    return GeoLine(line_id, lat0, lon0, lat1, lon1)
 
 
-def run_closed_loop(
-    *,
-    params_dir: Path,
-    log_dir: Path,
-    controller_file: Path,
-    lines: list[GeoLine],
-    duration_s: float,
-    settle_s: float = 30.0,
-    sim_overrides: Mapping[str, object] | None = None,
-    domain_id: int | None = None,
-    wall_timeout_s: float = 300.0,
-) -> ClosedLoopRun:
-    """Run the graph until `duration_s` of sim time; score after `settle_s` on each line."""
+def back_and_forth(origin_deg: tuple[float, float], *, length_m: float, passes: int, spacing_m: float = 30.0) -> list[GeoLine]:
+    """Passes east and west along parallel lines `spacing_m` apart, as in the paper's tests."""
+    lines = []
+    for i in range(passes):
+        if i % 2 == 0:
+            lines.append(straight_line(origin_deg, length_m=length_m, line_id=i + 1))
+        else:
+            lines.append(straight_line(origin_deg, length_m=length_m, azimuth_rad=math.pi, line_id=i + 1,
+                                       start_enu_m=(length_m, spacing_m)))
+    return lines
+
+
+def _flat(lines: Sequence[GeoLine]) -> list[float]:
+    return [v for line in lines for v in (line.start_latitude_deg, line.start_longitude_deg,
+                                          line.end_latitude_deg, line.end_longitude_deg)]
+
+
+def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | None = None) -> ClosedLoopRun:
+    """Start the graph, run until `duration_s` of sim time (or the mission's end), stop it, score it."""
+    if run.can_interface == "udp_multicast" and os.environ.get("ATLANTIS_NETNS") != "private":
+        raise GraphError("udp_multicast CAN traffic must stay inside a private network namespace; "
+                         "run through scripts/atlantis.py (make demo / make test)")
+    if run.driver is Driver.CONTROLLER and run.controller_file is None:
+        raise GraphError("a controller run needs a controller file")
     env = dict(os.environ)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    flat = [v for line in lines for v in (line.start_latitude_deg, line.start_longitude_deg,
-                                          line.end_latitude_deg, line.end_longitude_deg)]
-    sim = {"origin_latitude_deg": lines[0].start_latitude_deg, "origin_longitude_deg": lines[0].start_longitude_deg,
-           **(sim_overrides or {})}
+    can = {"interface": run.can_interface, "channel": run.can_channel}
+    origin = {"origin_latitude_deg": run.lines[0].start_latitude_deg, "origin_longitude_deg": run.lines[0].start_longitude_deg}
+    sim_time = {"use_sim_time": True}
     context = Context()
     rclpy.init(context=context, domain_id=int(env.get("ROS_DOMAIN_ID", "0")))
     started = time.monotonic()
     try:
-        monitor = RunMonitor(lines, settle_s=settle_s, context=context)
+        monitor = RunMonitor(list(run.lines), settle_s=run.settle_s, context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(monitor)
         with node_graph(log_dir, env) as graph:
-            graph.start(NodeSpec("atlantis_gnc", "lqg_controller", [params_dir / "lqg_controller.yaml"],
-                                 {"controller_file": str(controller_file), "use_sim_time": True}))
+            if run.record_bag is not None:
+                graph.start(NodeSpec("atlantis_gnc", "recorder", [params_dir / "recorder.yaml"],
+                                     {"output": str(run.record_bag), **sim_time}))
+            graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [params_dir / "can_bridge.yaml"], {**can, **sim_time}))
             graph.start(NodeSpec("atlantis_gnc", "line_guidance", [params_dir / "line_guidance.yaml"],
-                                 {"lines": flat, "use_sim_time": True}))
-            graph.start(NodeSpec("atlantis_sim", "plant_sim", [params_dir / "plant_sim.yaml"], sim))
+                                 {"lines": _flat(run.lines), **sim_time, **run.guidance}))
+            if run.driver is Driver.CONTROLLER:
+                graph.start(NodeSpec("atlantis_gnc", "lqg_controller", [params_dir / "lqg_controller.yaml"],
+                                     {"controller_file": str(run.controller_file), **sim_time}))
+            else:
+                graph.start(NodeSpec("atlantis_sim", "identification_pilot", [params_dir / "identification_pilot.yaml"],
+                                     {**sim_time, **run.pilot}))
+            graph.start(NodeSpec("atlantis_sim", "plant_sim", [params_dir / "plant_sim.yaml"], {**can, **origin, **run.sim}))
             last_check = 0.0
-            while monitor.sim_time_s < duration_s:
+            while monitor.sim_time_s < run.duration_s and not (run.stop_when_done and monitor.mission_done):
                 executor.spin_once(timeout_sec=0.05)
                 now = time.monotonic()
                 if now - last_check > 1.0:
                     graph.check_alive()
                     last_check = now
-                if now - started > wall_timeout_s:
+                if now - started > run.wall_timeout_s:
                     raise GraphError(
-                        f"the run reached only {monitor.sim_time_s:.1f} s of {duration_s} s sim time in "
-                        f"{wall_timeout_s} s wall time; node logs in {log_dir}"
+                        f"the run reached only {monitor.sim_time_s:.1f} s of {run.duration_s} s sim time in "
+                        f"{run.wall_timeout_s} s wall time; node logs in {log_dir}"
                     )
             sim_s = monitor.sim_time_s
         exit_codes = graph.stop()
         wall_s = time.monotonic() - started
-        return ClosedLoopRun(score(monitor.samples.cross_track_m, monitor.samples.true_cross_track_m),
-                             monitor.samples, exit_codes, wall_s, sim_s)
+        s = monitor.samples
+        result = score(s.cross_track_m, s.true_cross_track_m) if s.cross_track_m and s.true_cross_track_m else None
+        return ClosedLoopRun(result, s, exit_codes, wall_s, sim_s)
     finally:
         rclpy.try_shutdown(context=context)

@@ -1,7 +1,8 @@
 """The last gate before the rudder actuator: nothing garbage reaches the boat.
 
 A rudder-rate command from a GNC node is sent only when it is finite, known
-(mode CONTROL, HOLD or OPEN_LOOP) and fresh; it is clamped to the actuator's
+(mode CONTROL, HOLD or OPEN_LOOP) and fresh (its stamp, the time of the
+measurement it answers, at most `max_age_s` old); it is clamped to the actuator's
 rate limit (the DBC's range of RudderCommand.rudder_rate_rad_s). When no
 valid command has come for `timeout_s`, the gate gives the safe command:
 hold the rudder (rate 0, mode HOLD), and says so.
@@ -42,6 +43,7 @@ class RudderCommandGate:
 
     rate_limit_rad_s: float
     timeout_s: float
+    max_age_s: float
     last_valid_s: float = -math.inf
     last: GateDecision | None = None
     rejected: Counter[str] = field(default_factory=Counter)
@@ -51,8 +53,10 @@ class RudderCommandGate:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate_limit_rad_s) and self.rate_limit_rad_s > 0):
             raise ValueError(f"rate_limit_rad_s must be positive; found {self.rate_limit_rad_s!r}")
-        if not (math.isfinite(self.timeout_s) and self.timeout_s > 0):
-            raise ValueError(f"timeout_s must be positive; found {self.timeout_s!r}")
+        for name in ("timeout_s", "max_age_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive; found {value!r}")
 
     def command(self, rudder_rate_rad_s: float, mode: int, stamp_s: float, now_s: float) -> GateDecision | None:
         """A command as received; None when it is rejected (nothing is sent for it)."""
@@ -64,10 +68,10 @@ class RudderCommandGate:
         except ValueError:
             self.rejected["unknown_mode"] += 1
             return None
-        if not math.isfinite(stamp_s) or now_s - stamp_s > self.timeout_s:
+        if not math.isfinite(stamp_s) or now_s - stamp_s > self.max_age_s:
             self.rejected["stale"] += 1
             return None
-        if stamp_s - now_s > self.timeout_s:
+        if stamp_s - now_s > self.max_age_s:
             self.rejected["from_the_future"] += 1
             return None
         rate = rudder_rate_rad_s if checked_mode is not CommandMode.HOLD else 0.0

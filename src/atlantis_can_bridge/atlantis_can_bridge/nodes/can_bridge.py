@@ -49,6 +49,7 @@ PARAMETERS = (
     ParameterSpec("bitrate", 1_000_000, "CAN bitrate, bit/s (interfaces that set it; socketcan's is set with ip link)", 10_000, 1_000_000, read_only=True),
     ParameterSpec("dbc_file", "", "CAN database; empty for the one shipped in atlantis_can_bridge/data", read_only=True),
     ParameterSpec("command_timeout_s", 0.5, "without a valid rudder command for this long the bridge sends hold, s", 0.05, 10.0),
+    ParameterSpec("command_max_age_s", 1.0, "a command whose stamp (its measurement's time) is older is refused, s", 0.05, 10.0),
     ParameterSpec("diagnostics_period_s", 1.0, "period of /diagnostics, s", 0.1, 10.0, read_only=True),
     ParameterSpec("reconnect_initial_s", 0.1, "first delay before reopening a lost bus, s (doubles per failure)", 0.01, 10.0, read_only=True),
     ParameterSpec("reconnect_max_s", 5.0, "longest delay between attempts to reopen the bus, s", 0.1, 60.0, read_only=True),
@@ -73,7 +74,7 @@ class CanBridgeNode(Node):
         self.bus_config = BusConfig(p["interface"], p["channel"], p["bitrate"])
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         low, high = self.codec.signal_range("RudderCommand", "rudder_rate_rad_s")
-        self.gate = RudderCommandGate(min(-low, high), p["command_timeout_s"])
+        self.gate = RudderCommandGate(min(-low, high), p["command_timeout_s"], p["command_max_age_s"])
         self.lock = threading.Lock()  # the bus handle
         self.stats_lock = threading.Lock()  # the monitors, shared with the diagnostics timer
         self.bus: can.BusABC | None = None
@@ -279,6 +280,9 @@ class CanBridgeNode(Node):
 
     def on_command(self, msg: RudderCommand) -> None:
         now_s = self.now_s()
+        if now_s == 0.0:
+            self.gate.rejected["clock_not_started"] += 1  # sim time before the first /clock
+            return
         decision = self.gate.command(msg.rudder_rate_rad_s, msg.mode, stamp_to_ns(msg.header.stamp) / 1e9, now_s)
         if decision is None:
             self.get_logger().warning(

@@ -17,6 +17,7 @@ __all__ = [
     "OrderError",
     "DesignError",
     "GeometryError",
+    "BagError",
 ]
 
 
@@ -58,3 +59,7 @@ class DesignError(AtlantisGncError, ValueError):
 
 class GeometryError(AtlantisGncError, ValueError):
     """A line or position that guidance cannot use (degenerate line, bad coordinates)."""
+
+
+class BagError(AtlantisGncError, ValueError):
+    """A bag that cannot be read, lacks a topic, or holds too little usable data."""

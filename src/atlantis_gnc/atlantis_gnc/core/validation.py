@@ -18,7 +18,7 @@ from .records import IoRecord
 from .shapes import FloatArray
 from .statespace import StateSpaceModel
 
-__all__ = ["ValidationResult", "simulate", "simulate_observer", "validate", "fit_percent"]
+__all__ = ["ValidationResult", "simulate", "simulate_observer", "validate", "fit_percent", "physical_outputs"]
 
 
 @dataclass(frozen=True)
@@ -96,9 +96,9 @@ def validate(model: StateSpaceModel, record: IoRecord) -> ValidationResult:
     x0 = fit_initial_state(model, record.u, record.y)
     y_ol = simulate(model, record.u, x0)
     y_obs = simulate_observer(model, record.u, record.y)
-    physical, units = _physical(model, record, record.y)
-    ol, _ = _physical(model, record, y_ol)
-    ob, _ = _physical(model, record, y_obs)
+    physical, units = physical_outputs(model, record, record.y)
+    ol, _ = physical_outputs(model, record, y_ol)
+    ob, _ = physical_outputs(model, record, y_obs)
     return ValidationResult(
         record_name=record.name,
         y_open_loop=y_ol,
@@ -111,7 +111,7 @@ def validate(model: StateSpaceModel, record: IoRecord) -> ValidationResult:
     )
 
 
-def _physical(model: StateSpaceModel, record: IoRecord, y: FloatArray) -> tuple[FloatArray, tuple[str, ...]]:
+def physical_outputs(model: StateSpaceModel, record: IoRecord, y: FloatArray) -> tuple[FloatArray, tuple[str, ...]]:
     """Undo the speed normalization of the first two outputs (cross-track, azimuth)."""
     if model.normalization == 0 or record.speed_mps.size == 0 or model.n_outputs < 2:
         return y, model.output_units

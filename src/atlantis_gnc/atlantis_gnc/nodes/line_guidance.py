@@ -22,7 +22,7 @@ from atlantis_gnc.core.errors import GeometryError
 from atlantis_gnc.core.guidance import GeoLine, Mission, Phase, course_over_ground, invalid_track_error, track_error
 from atlantis_gnc.core.guidance import TrackError as TrackErrorRecord
 from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
-from atlantis_gnc.ros import COMMAND_QOS, SENSOR_QOS, ParameterSpec, declare_parameters, run_node, stamp_to_ns
+from atlantis_gnc.ros import COMMAND_QOS, SENSOR_QOS, ParameterSpec, declare_parameters, ns_to_stamp, run_node, stamp_to_ns
 from atlantis_msgs.msg import Heading, RudderAngle, TrackError
 from atlantis_msgs.srv import SetMission
 
@@ -137,7 +137,7 @@ class LineGuidanceNode(Node):
 
     def to_msg(self, r: TrackErrorRecord, now_ns: int) -> TrackError:
         msg = TrackError()
-        msg.header.stamp = self.fix.header.stamp if (r.valid and self.fix is not None) else self.get_clock().now().to_msg()
+        msg.header.stamp = ns_to_stamp(now_ns)  # the GNC step's time: a regular 5 Hz grid
         msg.header.frame_id = f"line_{r.line_id}"
         msg.line_id, msg.valid, msg.phase, msg.turn_direction = r.line_id, r.valid, int(r.phase), r.turn_direction
         msg.cross_track_m, msg.azimuth_error_rad = r.cross_track_m, r.azimuth_error_rad

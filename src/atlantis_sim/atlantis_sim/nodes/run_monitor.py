@@ -23,6 +23,8 @@ __all__ = ["RunMonitor", "RunSamples"]
 @dataclass
 class RunSamples:
     time_s: list[float] = field(default_factory=list)
+    all_time_s: list[float] = field(default_factory=list)
+    all_cross_track_m: list[float] = field(default_factory=list)
     cross_track_m: list[float] = field(default_factory=list)
     true_time_s: list[float] = field(default_factory=list)
     true_cross_track_m: list[float] = field(default_factory=list)
@@ -42,6 +44,8 @@ class RunMonitor(Node):
         self.sim_time_s = 0.0
         self.active_line: int | None = None
         self.tracking_since_s: float | None = None
+        self.seen_tracking = False
+        self.mission_done = False
         self.create_subscription(Clock, "/clock", self.on_clock, 10)
         self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, COMMAND_QOS)
         self.create_subscription(TrueState, "/atlantis/sim/true_state", self.on_true_state, COMMAND_QOS)
@@ -57,6 +61,10 @@ class RunMonitor(Node):
     def on_track_error(self, msg: TrackError) -> None:
         t = stamp_to_ns(msg.header.stamp) / 1e9
         tracking = msg.valid and msg.phase == TrackError.PHASE_TRACKING
+        self.seen_tracking |= tracking
+        self.mission_done |= self.seen_tracking and msg.phase == TrackError.PHASE_DONE
+        self.samples.all_time_s.append(t)
+        self.samples.all_cross_track_m.append(msg.cross_track_m if msg.valid else float("nan"))
         if not tracking or msg.line_id != self.active_line:
             self.tracking_since_s = t if tracking else None
             self.active_line = msg.line_id if tracking else None

@@ -1,0 +1,180 @@
+"""rosbag2 bags (through rosbags) of identification passes -> input/output records.
+
+A bag holds at least the guidance's /atlantis/track_error (5 Hz: cross-track
+Y, azimuth error psi, rudder angle delta, speed V) and the commands on
+/atlantis/rudder/command (the pilot stamps each with its track error's stamp).
+A pass is a run of valid TRACKING samples on one line without gaps; it is
+resampled onto a regular grid of the GNC period (linear interpolation of the
+outputs, the command in force held), so jitter of the GNC steps in the bag
+does not matter. The turns, gaps and the first `settle_s` of each line are
+left out. Outputs are y = [Y, psi, delta], speed-normalized as asked
+(eq. 26-28), input u = rudder-rate command (rad/s).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.rosbag2 import Reader
+from rosbags.rosbag2.errors import ReaderError
+from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys.store import Typestore
+
+from .errors import BagError
+from .normalization import SpeedNormalization
+from .records import IoRecord
+
+__all__ = ["atlantis_typestore", "msg_directory", "PassOptions", "read_passes", "TRACK_ERROR_TOPIC", "COMMAND_TOPIC"]
+
+TRACK_ERROR_TOPIC = "/atlantis/track_error"
+COMMAND_TOPIC = "/atlantis/rudder/command"
+_TRACKING = 0  # atlantis_msgs/TrackError.PHASE_TRACKING
+
+Progress = Callable[[str, float], None]
+"""(bag name, fraction of its time span read) -> None."""
+
+
+def msg_directory() -> Path:
+    """The installed atlantis_msgs/msg directory (from the ament index)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    try:
+        return Path(get_package_share_directory("atlantis_msgs")) / "msg"
+    except PackageNotFoundError as exc:
+        raise BagError("atlantis_msgs is not installed (source install/setup.bash, or `make setup`)") from exc
+
+
+def atlantis_typestore(msg_dir: str | os.PathLike[str] | None = None) -> Typestore:
+    """The ROS 2 Jazzy types plus every atlantis_msgs message, from its .msg files."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    directory = Path(msg_dir) if msg_dir is not None else msg_directory()
+    types: dict[str, Any] = {}
+    files = sorted(directory.glob("*.msg"))
+    if not files:
+        raise BagError(f"no .msg files in {directory}")
+    for path in files:
+        types.update(get_types_from_msg(path.read_text(), f"atlantis_msgs/msg/{path.stem}"))
+    store.register(types)
+    return store
+
+
+@dataclass(frozen=True)
+class PassOptions:
+    """How passes are cut from a bag."""
+
+    normalization: SpeedNormalization = SpeedNormalization()
+    gnc_period_s: float = 0.2
+    settle_s: float = 5.0
+    min_pass_s: float = 30.0
+
+
+def read_passes(
+    paths: Sequence[str | os.PathLike[str]],
+    options: PassOptions = PassOptions(),
+    *,
+    typestore: Typestore | None = None,
+    progress: Progress | None = None,
+) -> list[IoRecord]:
+    """Every pass of every bag, in order.
+
+    Raises
+    ------
+    BagError
+        A missing or unreadable bag, a missing topic, or no pass long enough.
+    """
+    store = typestore or atlantis_typestore()
+    records: list[IoRecord] = []
+    for path in paths:
+        errors, commands = _read_bag(Path(path), store, progress)
+        records.extend(_passes(Path(path), errors, commands, options))
+    if not records:
+        raise BagError(
+            f"no identification pass of at least {options.min_pass_s:g} s in {', '.join(str(p) for p in paths)}: "
+            "a pass is valid TRACKING track errors on one line, each with its rudder command"
+        )
+    return records
+
+
+def _read_bag(path: Path, store: Typestore, progress: Progress | None) -> tuple[np.ndarray, np.ndarray]:
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    try:
+        with Reader(path) as reader:
+            by_topic = {c.topic: c for c in reader.connections}
+            missing = [t for t in (TRACK_ERROR_TOPIC, COMMAND_TOPIC) if t not in by_topic]
+            if missing:
+                raise BagError(f"{path}: missing topics {missing}; the bag has {sorted(by_topic)}")
+            start, span = reader.start_time, max(reader.duration, 1)
+            errors: list[tuple[float, ...]] = []
+            commands: list[tuple[float, ...]] = []
+            wanted = [by_topic[TRACK_ERROR_TOPIC], by_topic[COMMAND_TOPIC]]
+            for i, (connection, timestamp, raw) in enumerate(reader.messages(connections=wanted)):
+                msg: Any = store.deserialize_cdr(raw, connection.msgtype)
+                stamp_ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                if connection.topic == TRACK_ERROR_TOPIC:
+                    errors.append((stamp_ns, msg.line_id, float(msg.valid), msg.phase, msg.cross_track_m,
+                                   msg.azimuth_error_rad, msg.rudder_angle_rad, msg.speed_mps))
+                else:
+                    commands.append((stamp_ns, msg.mode, msg.rudder_rate_rad_s))
+                if progress is not None and i % 2000 == 0:
+                    progress(path.name, (timestamp - start) / span)
+    except BagError:
+        raise
+    except (ReaderError, OSError, KeyError, ValueError, IndexError, TypeError) as exc:
+        raise BagError(f"{path}: cannot read the bag ({type(exc).__name__}: {exc})") from exc
+    if progress is not None:
+        progress(path.name, 1.0)
+    return np.array(errors, dtype=float).reshape(-1, 8), np.array(commands, dtype=float).reshape(-1, 3)
+
+
+def _passes(path: Path, errors: np.ndarray, commands: np.ndarray, options: PassOptions) -> list[IoRecord]:
+    """Cut runs of usable samples and resample each onto a regular grid of the GNC period."""
+    if errors.size == 0 or commands.size == 0:
+        return []
+    errors = errors[np.argsort(errors[:, 0], kind="stable")]
+    errors = errors[np.append(errors[1:, 0] != errors[:-1, 0], True)]  # the last sample of a repeated stamp
+    commands = commands[np.argsort(commands[:, 0], kind="stable")]
+    period_ns = options.gnc_period_s * 1e9
+    usable = (errors[:, 2] > 0) & (errors[:, 3] == _TRACKING) & np.all(np.isfinite(errors[:, 4:]), axis=1)
+    records = []
+    for first, last in _runs(errors, usable, period_ns):
+        rows = errors[first:last]
+        begin = max(rows[0, 0] + options.settle_s * 1e9, commands[0, 0])
+        grid = np.arange(begin, rows[-1, 0] + 1.0, period_ns)
+        if grid.size * options.gnc_period_s < options.min_pass_s:
+            continue
+        y, psi, delta, speed = (np.interp(grid, rows[:, 0], rows[:, col]) for col in (4, 5, 6, 7))
+        in_force = np.searchsorted(commands[:, 0], grid, side="right") - 1
+        u = commands[in_force, 2]
+        if not np.all(np.isfinite(u)):
+            continue
+        yn, psin = options.normalization.normalize(y, psi, speed)
+        records.append(IoRecord(
+            u=u, y=np.column_stack([yn, psin, delta]), dt_s=options.gnc_period_s, speed_mps=speed,
+            name=f"{path.name}:line{int(rows[0, 1])}@{grid[0] / 1e9:.1f}s",
+            meta={"bag": str(path), "line_id": int(rows[0, 1]), "start_s": grid[0] / 1e9,
+                  "mean_speed_mps": float(speed.mean())},
+        ))
+    return records
+
+
+def _runs(errors: np.ndarray, usable: np.ndarray, period_ns: float) -> Iterable[tuple[int, int]]:
+    """[first, last) index ranges of usable samples on one line without a gap of more than 2.5 periods."""
+    first = None
+    for k in range(len(errors)):
+        joined = (
+            first is not None and usable[k] and errors[k, 1] == errors[k - 1, 1]
+            and errors[k, 0] - errors[k - 1, 0] <= 2.5 * period_ns
+        )
+        if first is not None and not joined:
+            yield first, k
+            first = None
+        if first is None and usable[k]:
+            first = k
+    if first is not None:
+        yield first, len(errors)

@@ -1,0 +1,123 @@
+"""recorder: writes chosen topics to a rosbag2 bag (rosbags Writer), as `ros2 bag record` would.
+
+Parameters name the bag directory, the storage (mcap or sqlite3) and the
+topics. Each topic is subscribed to as serialized data (no decoding) once
+its type is known from the graph; the connection stores the type's full
+message definition (ours from atlantis_msgs, the rest from ROS 2 Jazzy), so
+any rosbag2 reader can open the bag. The bag is closed (metadata.yaml
+written) on shutdown; a bag killed before that is not readable and is
+refused by `identify`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Any
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.errors import WriterError
+
+from atlantis_gnc.core.bags import atlantis_typestore
+from atlantis_gnc.ros import ParameterSpec, declare_parameters, run_node
+
+__all__ = ["RecorderNode", "main", "PARAMETERS", "IDENTIFICATION_TOPICS"]
+
+IDENTIFICATION_TOPICS = [
+    "/atlantis/track_error", "/atlantis/rudder/command", "/atlantis/gps/fix", "/atlantis/gps/velocity",
+    "/atlantis/heading", "/atlantis/rudder/angle", "/atlantis/water_speed",
+]
+"""What an identification pass needs, and the raw sensors behind it."""
+
+PARAMETERS = (
+    ParameterSpec("output", "", "bag directory to create (must not exist)", read_only=True),
+    ParameterSpec("storage", "mcap", "rosbag2 storage: mcap or sqlite3", read_only=True),
+    ParameterSpec("topics", IDENTIFICATION_TOPICS, "topics to record", read_only=True),
+    ParameterSpec("discovery_period_s", 0.5, "how often to look for the types of topics not yet seen, s (wall)", 0.05, 10.0, read_only=True),
+    ParameterSpec("queue_depth", 1000, "subscription queue depth", 1, 100000, read_only=True),
+)
+
+_STORAGE = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
+
+
+class RecorderNode(Node):
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("recorder", **node_options)
+        p = declare_parameters(self, PARAMETERS)
+        if not p["output"]:
+            raise ValueError("parameter output (the bag directory) is required")
+        if p["storage"] not in _STORAGE:
+            raise ValueError(f"parameter storage must be one of {sorted(_STORAGE)}; found {p['storage']!r}")
+        self.typestore = atlantis_typestore()
+        self.path = Path(p["output"])
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.writer = Writer(self.path, version=9, storage_plugin=_STORAGE[p["storage"]])
+        try:
+            self.writer.open()
+        except WriterError as exc:
+            raise ValueError(f"cannot create the bag {self.path}: {exc}") from exc
+        self.pending = set(p["topics"])
+        self.counts: dict[str, int] = {}
+        self.depth = p["queue_depth"]
+        self.closed = False
+        self.create_timer(p["discovery_period_s"], self.discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"recording {sorted(self.pending)} to {self.path} ({p['storage']})")
+        self.discover()
+
+    def discover(self) -> None:
+        if not self.pending:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic not in self.pending or not types:
+                continue
+            msgtype = types[0]
+            try:
+                connection = self.writer.add_connection(topic, msgtype, typestore=self.typestore)
+                package, _, name = msgtype.split("/")
+                msg_class = getattr(importlib.import_module(f"{package}.msg"), name)
+            except (WriterError, KeyError, ImportError, AttributeError, ValueError) as exc:
+                self.get_logger().error(f"cannot record {topic} ({msgtype}): {exc}")
+                self.pending.discard(topic)
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            reliable = bool(publishers) and all(
+                info.qos_profile.reliability == ReliabilityPolicy.RELIABLE for info in publishers
+            )
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
+                             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
+            self.counts[topic] = 0
+            self.create_subscription(msg_class, topic, self._writer_for(topic, connection), qos, raw=True)
+            self.pending.discard(topic)
+            self.get_logger().info(f"recording {topic} [{msgtype}]")
+
+    def _writer_for(self, topic: str, connection: Any) -> Any:
+        def write(data: bytes) -> None:
+            if self.closed:
+                return
+            self.writer.write(connection, self.get_clock().now().nanoseconds, data)
+            self.counts[topic] += 1
+        return write
+
+    def on_shutdown(self) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self.writer.close()
+            self.get_logger().info(f"closed {self.path}: {self.counts}")
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(RecorderNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

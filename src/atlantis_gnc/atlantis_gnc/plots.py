@@ -1,0 +1,122 @@
+"""The paper's figures, drawn with matplotlib (Agg) for the offline tools and the demo report.
+
+Each function takes arrays already computed by the cores and writes one PNG.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .core.records import IoRecord  # noqa: E402
+from .core.shapes import FloatArray  # noqa: E402
+from .core.statespace import StateSpaceModel  # noqa: E402
+from .core.validation import ValidationResult, physical_outputs  # noqa: E402
+
+__all__ = ["hankel_singular_values", "reconstruction", "pole_zero", "trajectory", "cross_track_history", "speed_sweep"]
+
+PathLike = str | os.PathLike[str]
+
+
+def _save(fig: plt.Figure, path: PathLike) -> Path:
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def hankel_singular_values(values: FloatArray, order: int, path: PathLike) -> Path:
+    """Fig. 7: Hankel singular values, the chosen order marked."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    k = np.arange(1, len(values) + 1)
+    ax.semilogy(k, values, "o-", ms=4)
+    ax.axvline(order + 0.5, color="C3", ls="--", label=f"order {order}")
+    ax.set(xlabel="index", ylabel="Hankel singular value", title="Hankel singular values (Fig. 7)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def reconstruction(record: IoRecord, check: ValidationResult, path: PathLike, names: Sequence[str],
+                   model: StateSpaceModel) -> Path:
+    """Fig. 8-9: a held-out pass, measured against the model's open-loop and observer reconstructions."""
+    measured, units = physical_outputs(model, record, record.y)
+    predicted = {"open loop": physical_outputs(model, record, check.y_open_loop)[0],
+                 "observer": physical_outputs(model, record, check.y_observer)[0]}
+    t = np.arange(record.n_samples) * record.dt_s
+    fig, axes = plt.subplots(measured.shape[1], 1, figsize=(8, 2.2 * measured.shape[1]), sharex=True)
+    axes = np.atleast_1d(axes)
+    for i, ax in enumerate(axes):
+        ax.plot(t, measured[:, i], "k", lw=1, label="measured")
+        for label, y_hat in predicted.items():
+            ax.plot(t, y_hat[:, i], lw=1, label=label)
+        ax.set_ylabel(f"{names[i]} [{units[i]}]")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].set_title(f"held-out pass {record.name} (Fig. 8-9)")
+    axes[-1].set_xlabel("time [s]")
+    return _save(fig, path)
+
+
+def pole_zero(poles: Mapping[str, FloatArray], zeros: FloatArray, path: PathLike, title: str) -> Path:
+    """Fig. 10: closed-loop poles (one set per label) and the plant's zeros in the z-plane."""
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    theta = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(np.cos(theta), np.sin(theta), "k:", lw=0.8)
+    for i, (label, p) in enumerate(poles.items()):
+        ax.plot(np.real(p), np.imag(p), "x", color=plt.cm.viridis(i / max(1, len(poles) - 1)), label=label)
+    if len(zeros):
+        ax.plot(np.real(zeros), np.imag(zeros), "o", mfc="none", color="C3", label="zeros")
+    ax.set(xlabel="Re z", ylabel="Im z", title=title, aspect="equal")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="lower left")
+    return _save(fig, path)
+
+
+def trajectory(east_m: FloatArray, north_m: FloatArray, lines_enu: Sequence[tuple[float, float, float, float]],
+               path: PathLike, title: str) -> Path:
+    """Fig. 11/14: the boat's track and the lines."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for e0, n0, e1, n1 in lines_enu:
+        ax.plot([e0, e1], [n0, n1], "k--", lw=1)
+    ax.plot(east_m, north_m, "C0", lw=1, label="true track")
+    ax.set(xlabel="east [m]", ylabel="north [m]", title=title)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def cross_track_history(time_s: FloatArray, measured_m: FloatArray, true_time_s: FloatArray, true_m: FloatArray,
+                        path: PathLike, title: str) -> Path:
+    """Fig. 12/15: cross-track error over time, as the GPS saw it (STE) and as it was (TSE)."""
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.plot(true_time_s, true_m, "C1", lw=0.8, label="true (TSE)")
+    ax.plot(time_s, measured_m, "C0", lw=0.8, label="measured (STE)")
+    ax.set(xlabel="time [s]", ylabel="cross-track [m]", title=title)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def speed_sweep(speeds_mps: FloatArray, stds: Mapping[str, FloatArray], path: PathLike) -> Path:
+    """Section 3: cross-track standard deviation against speed per controller (inf: unstable)."""
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for label, values in stds.items():
+        finite = np.where(np.isfinite(values), values, np.nan)
+        ax.semilogy(speeds_mps, finite, "o-", label=label)
+        bad = ~np.isfinite(values)
+        if bad.any():
+            ax.plot(speeds_mps[bad], np.full(bad.sum(), np.nanmax(finite[np.isfinite(finite)], initial=1.0) * 2), "rx")
+    ax.set(xlabel="speed [m/s]", ylabel="cross-track std [m]", title="fixed-speed vs velocity-invariant (x: unstable)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
