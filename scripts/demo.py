@@ -1,85 +1,116 @@
 #!/usr/bin/env python3
-"""The Atlantis demo in simulation, run by `make demo`.
+"""The Atlantis demo in simulation, run by `make demo`: the paper's workflow end to end.
 
-Today: the closed loop of the kinematic, speed-normalized LQR (eq. 22-29)
-across real node processes (plant_sim, line_guidance, lqg_controller) over
-DDS, scored as the paper scores it (STE from the GPS, TSE from the true
-state). It grows into the paper's whole workflow (identification passes
-recorded to bags, OKID/ERA-DC, LQG design, trolling motor and wing sail).
+1. identification passes at three speeds under the pseudo-random pilot,
+   each recorded to a rosbag2 bag (MCAP) by the recorder node;
+2. `identify` from the bags: OKID + ERA/DC on speed-normalized data -> model;
+3. `design`: LQR by Bryson's rule (cost on cross-track, eq. 29) -> LQG controller;
+4. closed-loop line following across real node processes over DDS and a
+   python-can bus (plant_sim, can_bridge, line_guidance, lqg_controller,
+   recorder): under the trolling motor (two lines with a turn) and under the
+   wing sail in gusty wind, each scored as STE (from the GPS) and TSE (true);
+5. the kinematic fixed-speed LQR against the velocity-invariant controllers
+   across speeds (section 3), offline on the same plant model.
 
-Outputs go to out/demo/ (or --out): model and controller files, node logs,
-summary.json and summary.txt.
+Everything goes to out/demo/ (or --out): bags, model and controller files,
+identification report and plots, figures, node logs, summary.json and
+summary.txt.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
 
-from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
-from atlantis_gnc.core.statespace import save_model
-from atlantis_gnc.tools import design
-from atlantis_sim.closed_loop import run_closed_loop, straight_line
+from atlantis_gnc.core.lqg import load_controller
+from atlantis_gnc.core.statespace import load_model
+from atlantis_sim.closed_loop import back_and_forth, straight_line
+from atlantis_sim.workflow import (
+    ORIGIN_DEG, SCORE_KEYS, Workflow, closed_loop, design, identification_runs, identify_model, speed_comparison,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
-ORIGIN_DEG = (36.8, -121.8)
+PAPER = {
+    "trolling_cross_track_mean_m_below": 0.03, "trolling_cross_track_std_m": [0.10, 0.15],
+    "wing_cross_track_std_m_below": 0.30, "navigation_sensor_error_m": 0.36, "true_cross_track_m_below": 1.0,
+    "model_order": 4,
+}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "demo")
-    parser.add_argument("--duration-s", type=float, default=240.0, help="sim time of the closed-loop run, s")
     parser.add_argument("--speed-factor", type=float, default=10.0, help="sim seconds per wall second")
+    parser.add_argument("--order", type=int, default=4, help="model order (the paper's 4; 0: from the Hankel singular values)")
+    parser.add_argument("--cross-track-max-m", type=float, default=0.3, help="Bryson y_max of the LQG design, m")
+    parser.add_argument("--kinematic-cross-track-max-m", type=float, default=0.6,
+                        help="Bryson y_max of the kinematic LQR designs in the speed comparison, m")
+    parser.add_argument("--pass-length-m", type=float, default=250.0, help="length of an identification pass, m")
     args = parser.parse_args(argv)
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
     started = time.monotonic()
-    print(f"[demo] outputs in {out}; network: {os.environ.get('ATLANTIS_NETNS', 'unknown')} namespace", flush=True)
+    w = Workflow(out=out, params_dir=ROOT / "params", speed_factor=args.speed_factor,
+                 domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")), log=lambda s: print(s, flush=True))
+    w.say(f"outputs in {out}; network: {os.environ.get('ATLANTIS_NETNS', 'unknown')} namespace")
 
-    model = discretize(normalized_kinematic_model()).replace(
-        provenance={"source": "kinematic model, eq. (28), discretized at 0.2 s"}
-    )
-    model_file = save_model(out / "model_kinematic.yaml", model)
-    controller_file = out / "controller_kinematic.yaml"
-    # y_max = 0.6 m: the paper's 0.1 m kinematic design limit-cycles against the
-    # plant's yaw lag, which the kinematic model does not have (section 3).
-    if design.main([str(model_file), "-o", str(controller_file), "--kind", "kinematic_lqr",
-                    "--cross-track-max-m", "0.6"]) != 0:
-        return 2
+    bags = identification_runs(w, [1.5, 2.5, 3.5], length_m=args.pass_length_m)
+    model_file = identify_model(w, bags, order=args.order or None)
+    controller_file = design(w, model_file, cross_track_max_m=args.cross_track_max_m)
+    model = load_model(model_file)
 
-    line = straight_line(ORIGIN_DEG, length_m=2.0 * args.duration_s + 200.0)
-    print(f"[demo] closed loop, trolling motor, {args.duration_s:.0f} s sim at {args.speed_factor:g}x, "
-          "starting 5 m off the line", flush=True)
-    run = run_closed_loop(
-        params_dir=ROOT / "params", log_dir=out / "logs" / "trolling", controller_file=controller_file,
-        lines=[line], duration_s=args.duration_s, settle_s=40.0,
-        sim_overrides={"speed_factor": args.speed_factor, "initial_north_m": 5.0, "seed": 1},
-    )
-    s = run.score
+    trolling = closed_loop(w, "trolling", controller_file, back_and_forth(ORIGIN_DEG, length_m=300.0, passes=2),
+                           duration_s=360.0, sim={"initial_north_m": 5.0, "plant.seed": 21})
+    wing = closed_loop(w, "wing", controller_file, [straight_line(ORIGIN_DEG, length_m=900.0)], duration_s=330.0,
+                       sim={"plant.propulsion": "wing_sail", "plant.seed": 22, "initial_north_m": 5.0})
+    w.say("section 3: fixed-speed against velocity-invariant controllers across speeds (offline, same plant)")
+    comparison = speed_comparison(w, load_controller(controller_file), speeds_mps=[1.0, 2.0, 4.0, 6.0, 8.0, 10.0],
+                                  cross_track_max_m=args.cross_track_max_m,
+                                  kinematic_cross_track_max_m=args.kinematic_cross_track_max_m)
+
     summary = {
         "model_order": model.n_states,
-        "model": "kinematic (eq. 28); identification from bags comes with issue 6",
-        "runs": {"trolling": {**s.as_dict(), "wall_s": run.wall_s, "sim_s": run.sim_s,
-                               "real_time_factor": run.sim_s / max(run.wall_s, 1e-9)}},
-        "paper": {"trolling_cross_track_std_m": [0.10, 0.15], "navigation_sensor_error_m": 0.36},
+        "model": {"file": str(model_file), "observer_order_p": model.provenance.get("observer_order_p"),
+                  "observer_gain": model.provenance.get("observer_gain"),
+                  "hankel_singular_values": list(model.hankel_singular_values[:8]),
+                  "normalization": model.normalization.name.lower(), "bags": [str(b) for b in bags]},
+        "controller": {"file": str(controller_file), "cross_track_max_m": args.cross_track_max_m},
+        "runs": {"trolling": trolling, "wing": wing},
+        "speed_comparison": comparison,
+        "paper": PAPER,
+        "total_wall_s": time.monotonic() - started,
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    lines = [
-        "Atlantis GNC demo (simulation)",
-        f"trolling motor: STE mean {s.cross_track_mean_m:+.3f} m, std {s.cross_track_std_m:.3f} m "
-        f"({s.samples} samples); TSE mean {s.true_cross_track_mean_m:+.3f} m, std {s.true_cross_track_std_m:.3f} m",
-        f"closed loop {run.sim_s:.0f} s sim in {run.wall_s:.0f} s wall ({run.sim_s / run.wall_s:.1f}x real time)",
-        f"node exit codes: {run.exit_codes}",
-        f"total {time.monotonic() - started:.0f} s",
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    text = [
+        "Atlantis GNC demo (simulation): identification from bags, LQG line following",
+        f"model: order {model.n_states} from {len(bags)} bags (OKID p = {model.provenance.get('observer_order_p')}, "
+        f"ERA/DC, {model.normalization.name.lower()} speed normalization); report in identification/report.txt",
     ]
-    (out / "summary.txt").write_text("\n".join(lines) + "\n")
-    print("\n".join(f"[demo] {line}" for line in lines), flush=True)
-    return 0 if math.isfinite(s.cross_track_std_m) else 1
+    for name, entry in (("trolling motor", trolling), ("wing sail", wing)):
+        text.append(
+            f"{name}: STE mean {entry['cross_track_mean_m']:+.3f} m, std {entry['cross_track_std_m']:.3f} m; "
+            f"TSE mean {entry['true_cross_track_mean_m']:+.3f} m, std {entry['true_cross_track_std_m']:.3f} m; "
+            f"speed {entry['speed_min_mps']:.1f}-{entry['speed_max_mps']:.1f} m/s"
+            + (f"; wind {entry['wind_min_mps']:.1f}-{entry['wind_max_mps']:.1f} m/s "
+               f"({100 * entry['wind_variation']:.0f} % of its mean)" if "wind_mean_mps" in entry else "")
+        )
+    text.append("paper: STE mean < 0.03 m, std 0.10-0.15 m (trolling), < 0.30 m (wing); TSE < 1 m with 0.36 m sensor error")
+    for label, values in comparison["cross_track_std_m"].items():
+        text.append(f"{label}: STE std by speed " + ", ".join(
+            f"{v:g} m/s {'unstable' if s == float('inf') else f'{s:.3f} m'}" for v, s in zip(comparison["speeds_mps"], values)))
+    text.append(f"total {summary['total_wall_s']:.0f} s; figures in {out / 'figures'}")
+    (out / "summary.txt").write_text("\n".join(text) + "\n")
+    for line in text:
+        w.say(line)
+    ok = all(isinstance(entry[k], float) for entry in (trolling, wing) for k in SCORE_KEYS)
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

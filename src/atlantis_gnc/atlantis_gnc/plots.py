@@ -20,7 +20,8 @@ from .core.shapes import FloatArray  # noqa: E402
 from .core.statespace import StateSpaceModel  # noqa: E402
 from .core.validation import ValidationResult, physical_outputs  # noqa: E402
 
-__all__ = ["hankel_singular_values", "reconstruction", "pole_zero", "trajectory", "cross_track_history", "speed_sweep"]
+__all__ = ["hankel_singular_values", "reconstruction", "pole_zero", "trajectory", "cross_track_history", "speed_sweep",
+           "cross_track_histogram", "wind_and_speed"]
 
 PathLike = str | os.PathLike[str]
 
@@ -118,5 +119,27 @@ def speed_sweep(speeds_mps: FloatArray, stds: Mapping[str, FloatArray], path: Pa
             ax.plot(speeds_mps[bad], np.full(bad.sum(), np.nanmax(finite[np.isfinite(finite)], initial=1.0) * 2), "rx")
     ax.set(xlabel="speed [m/s]", ylabel="cross-track std [m]", title="fixed-speed vs velocity-invariant (x: unstable)")
     ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def cross_track_histogram(measured_m: FloatArray, true_m: FloatArray, path: PathLike, title: str) -> Path:
+    """Fig. 13/16: distribution of the cross-track error, measured and true."""
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    bins = np.linspace(-1.5, 1.5, 61)
+    ax.hist(np.clip(true_m, -1.5, 1.5), bins=bins, alpha=0.5, color="C1", label=f"true: std {np.std(true_m):.3f} m")
+    ax.hist(np.clip(measured_m, -1.5, 1.5), bins=bins, alpha=0.6, color="C0", label=f"measured: std {np.std(measured_m):.3f} m")
+    ax.set(xlabel="cross-track [m]", ylabel="samples", title=title)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def wind_and_speed(time_s: FloatArray, wind_mps: FloatArray, speed_mps: FloatArray, path: PathLike, title: str) -> Path:
+    """The gusty true wind and the boat's speed through the water under the wing sail."""
+    fig, ax = plt.subplots(figsize=(8, 3))
+    ax.plot(time_s, wind_mps, "C2", lw=0.8, label="true wind")
+    ax.plot(time_s, speed_mps, "C0", lw=0.8, label="boat speed")
+    ax.set(xlabel="time [s]", ylabel="m/s", title=title)
+    ax.grid(True, alpha=0.3)
     ax.legend()
     return _save(fig, path)

@@ -52,6 +52,7 @@ class SimRun:
     sim: Mapping[str, object] = field(default_factory=dict)
     guidance: Mapping[str, object] = field(default_factory=dict)
     pilot: Mapping[str, object] = field(default_factory=dict)
+    recorder: Mapping[str, object] = field(default_factory=dict)
     can_interface: str = "udp_multicast"
     can_channel: str = UDP_MULTICAST_GROUP
     wall_timeout_s: float = 300.0
@@ -122,7 +123,7 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
         with node_graph(log_dir, env) as graph:
             if run.record_bag is not None:
                 graph.start(NodeSpec("atlantis_gnc", "recorder", [params_dir / "recorder.yaml"],
-                                     {"output": str(run.record_bag), **sim_time}))
+                                     {"output": str(run.record_bag), **sim_time, **run.recorder}))
             graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [params_dir / "can_bridge.yaml"], {**can, **sim_time}))
             graph.start(NodeSpec("atlantis_gnc", "line_guidance", [params_dir / "line_guidance.yaml"],
                                  {"lines": _flat(run.lines), **sim_time, **run.guidance}))

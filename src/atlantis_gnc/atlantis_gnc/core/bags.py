@@ -13,6 +13,7 @@ left out. Outputs are y = [Y, psi, delta], speed-normalized as asked
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -65,12 +66,20 @@ def atlantis_typestore(msg_dir: str | os.PathLike[str] | None = None) -> Typesto
 
 @dataclass(frozen=True)
 class PassOptions:
-    """How passes are cut from a bag."""
+    """How passes are cut from a bag.
+
+    A pass starts `settle_s` into its line and once the boat is within
+    `capture_cross_track_m` of it (after a turn it may arrive far off); it
+    ends where the azimuth error leaves +-`max_azimuth_error_rad`, beyond
+    which the small-angle model of eq. (22) does not hold.
+    """
 
     normalization: SpeedNormalization = SpeedNormalization()
     gnc_period_s: float = 0.2
     settle_s: float = 5.0
     min_pass_s: float = 30.0
+    capture_cross_track_m: float = 3.0
+    max_azimuth_error_rad: float = math.radians(60.0)
 
 
 def read_passes(
@@ -141,10 +150,15 @@ def _passes(path: Path, errors: np.ndarray, commands: np.ndarray, options: PassO
     commands = commands[np.argsort(commands[:, 0], kind="stable")]
     period_ns = options.gnc_period_s * 1e9
     usable = (errors[:, 2] > 0) & (errors[:, 3] == _TRACKING) & np.all(np.isfinite(errors[:, 4:]), axis=1)
+    usable &= np.abs(errors[:, 5]) <= options.max_azimuth_error_rad
     records = []
     for first, last in _runs(errors, usable, period_ns):
         rows = errors[first:last]
-        begin = max(rows[0, 0] + options.settle_s * 1e9, commands[0, 0])
+        captured = np.flatnonzero(np.abs(rows[:, 4]) <= options.capture_cross_track_m)
+        if captured.size == 0:
+            continue
+        rows = rows[captured[0]:]
+        begin = max(errors[first, 0] + options.settle_s * 1e9, rows[0, 0], commands[0, 0])
         grid = np.arange(begin, rows[-1, 0] + 1.0, period_ns)
         if grid.size * options.gnc_period_s < options.min_pass_s:
             continue

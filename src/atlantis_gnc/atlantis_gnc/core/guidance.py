@@ -19,7 +19,7 @@ from .errors import GeometryError
 from .geodesy import LocalTangentPlane
 from .normalization import SpeedNormalization
 
-__all__ = ["GeoLine", "TrackError", "Phase", "track_error", "course_over_ground", "invalid_track_error", "wrap_angle", "Mission", "MissionStep"]
+__all__ = ["GeoLine", "TrackError", "Phase", "track_error", "course_over_ground", "invalid_track_error", "turn_direction", "wrap_angle", "Mission", "MissionStep"]
 
 MIN_LINE_LENGTH_M = 1.0
 
@@ -155,6 +155,23 @@ class MissionStep:
     index: int
 
 
+U_TURN_RAD = math.radians(135.0)
+"""Beyond this azimuth error the turn is a U-turn, and goes toward the side the next line lies on."""
+
+
+def turn_direction(azimuth_error_rad: float, cross_track_m: float) -> float:
+    """+1 (to port) or -1 (to starboard) for a turn onto a line, given the errors to it.
+
+    The shorter way round (against the azimuth error), except for a U-turn,
+    where the sign of psi is noise and the turn goes toward the line: heading
+    against the line, the line is on the boat's port side when the boat is on
+    the line's port side (cross-track > 0).
+    """
+    if abs(azimuth_error_rad) > U_TURN_RAD:
+        return 1.0 if cross_track_m > 0 else -1.0
+    return -1.0 if azimuth_error_rad > 0 else 1.0
+
+
 class Mission:
     """Lines in order; past the end of one, an open-loop turn onto the next.
 
@@ -195,7 +212,7 @@ class Mission:
             east, north, _ = line.plane.to_enu(latitude_deg, longitude_deg)
             _, _, psi = line.errors(east, north, course_rad)
             self.phase = Phase.TURNING
-            self.turn_direction = -1.0 if psi > 0 else 1.0
+            self.turn_direction = turn_direction(psi, line.errors(east, north, course_rad)[0])
         if self.phase is Phase.TURNING and abs(psi) <= self.turn_capture_rad:
             self.phase = Phase.TRACKING
             self.turn_direction = 0.0

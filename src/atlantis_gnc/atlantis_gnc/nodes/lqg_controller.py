@@ -31,6 +31,7 @@ __all__ = ["LqgControllerNode", "main", "PARAMETERS"]
 PARAMETERS = (
     ParameterSpec("controller_file", "", "controller file written by `design` (YAML)", read_only=True),
     ParameterSpec("stale_after_s", 0.5, "a track error older than this (or none for this long) gives the hold command, s", 0.05, 10.0),
+    ParameterSpec("cross_track_limit_m", 5.0, "cross-track error beyond this is clipped to it before the controller, m", 0.5, 100.0),
     ParameterSpec("turn_rudder_angle_deg", 15.0, "rudder angle held during the open-loop turns between lines, deg", 0.0, 30.0),
 )
 
@@ -49,6 +50,7 @@ class LqgControllerNode(Node):
         self.limit = self.design.rudder_rate_limit_rad_s
         self.dt_s = self.design.model.dt_s
         self.stale_after_ns = int(p["stale_after_s"] * 1e9)
+        self.cross_track_limit_m = p["cross_track_limit_m"]
         self.turn_rudder_angle_rad = math.radians(p["turn_rudder_angle_deg"])
         self.expected_normalization = int(self.design.model.normalization)
         self.active_line = -1
@@ -64,9 +66,15 @@ class LqgControllerNode(Node):
         )
 
     def measurement(self, msg: TrackError) -> np.ndarray:
+        """y = [Y, psi, delta] in the model's units, Y clipped at `cross_track_limit_m` (so a far start,
+        or the end of a turn, asks for an intercept rather than a saturated loop)."""
         if self.expected_normalization == 0:
-            return np.array([msg.cross_track_m, msg.azimuth_error_rad, msg.rudder_angle_rad])
-        return np.array([msg.cross_track_normalized, msg.azimuth_error_normalized, msg.rudder_angle_rad])
+            y = np.array([msg.cross_track_m, msg.azimuth_error_rad, msg.rudder_angle_rad])
+        else:
+            y = np.array([msg.cross_track_normalized, msg.azimuth_error_normalized, msg.rudder_angle_rad])
+        if abs(msg.cross_track_m) > self.cross_track_limit_m:
+            y[0] *= self.cross_track_limit_m / abs(msg.cross_track_m)
+        return y
 
     def reason_to_hold(self, msg: TrackError, y: np.ndarray, now_ns: int) -> str | None:
         if not msg.valid:

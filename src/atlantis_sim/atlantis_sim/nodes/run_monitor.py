@@ -29,6 +29,9 @@ class RunSamples:
     true_time_s: list[float] = field(default_factory=list)
     true_cross_track_m: list[float] = field(default_factory=list)
     true_east_m: list[float] = field(default_factory=list)
+    true_all_time_s: list[float] = field(default_factory=list)
+    true_speed_mps: list[float] = field(default_factory=list)
+    true_wind_mps: list[float] = field(default_factory=list)
     true_north_m: list[float] = field(default_factory=list)
     commands_rad_s: list[float] = field(default_factory=list)
     command_modes: list[int] = field(default_factory=list)
@@ -75,6 +78,9 @@ class RunMonitor(Node):
     def on_true_state(self, msg: TrueState) -> None:
         t = stamp_to_ns(msg.header.stamp) / 1e9
         self.samples.true_east_m.append(msg.east_m)
+        self.samples.true_all_time_s.append(t)
+        self.samples.true_speed_mps.append(msg.water_speed_mps)
+        self.samples.true_wind_mps.append(msg.wind_speed_mps)
         self.samples.true_north_m.append(msg.north_m)
         line = self.lines.get(self.active_line) if self.active_line is not None else None
         if line is None or not self.scoring(t):

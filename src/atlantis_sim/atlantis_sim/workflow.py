@@ -1,0 +1,220 @@
+"""The paper's workflow in simulation, step by step; the demo runs it whole, the end-to-end test shortened.
+
+1. identification passes (the pilot of section 5.1 at several speeds), each
+   run recorded to a rosbag2 bag by the recorder node;
+2. `identify` (the installed executable) from those bags -> model file;
+3. `design` -> controller file and the y_max family (Fig. 10);
+4. closed-loop line following with the LQG controller under the trolling
+   motor and under the wing sail in gusty wind, scored (STE, TSE) with the
+   plots of Fig. 11-16;
+5. the fixed-speed kinematic LQR against the velocity-invariant controllers
+   across speeds (section 3), offline on the same plant model.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from atlantis_gnc import plots
+from atlantis_gnc.core.geodesy import LocalTangentPlane
+from atlantis_gnc.core.guidance import GeoLine
+from atlantis_gnc.core.guidance import TrackError as TrackErrorRecord
+from atlantis_gnc.core.kinematic import discretize, kinematic_model, normalized_kinematic_model
+from atlantis_gnc.core.lqg import ControllerDesign, ControllerKind, LqgController, design_controller
+from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
+from atlantis_gnc.graph import GraphError, executable_path
+from atlantis_gnc.tools.design import normalized_cross_track_max
+from atlantis_sim.closed_loop import ClosedLoopRun, Driver, SimRun, back_and_forth, run_sim
+from atlantis_sim.core.offline import cross_track_std_m, run_offline
+from atlantis_sim.core.plant import CatamaranPlant, PlantParameters
+
+__all__ = ["Workflow", "identification_runs", "identify_model", "design", "closed_loop", "speed_comparison",
+           "RUN_TOPICS", "SCORE_KEYS"]
+
+ORIGIN_DEG = (36.8, -121.8)
+RUN_TOPICS = ["/atlantis/track_error", "/atlantis/rudder/command", "/atlantis/gps/fix", "/atlantis/gps/velocity",
+              "/atlantis/controller/state"]
+"""What the demo records of each run (the 100 Hz raw sensors are left to the recorder's defaults)."""
+SCORE_KEYS = ("cross_track_mean_m", "cross_track_std_m", "true_cross_track_mean_m", "true_cross_track_std_m")
+
+
+@dataclass(frozen=True)
+class Workflow:
+    """Where things go and how fast the simulation runs."""
+
+    out: Path
+    params_dir: Path
+    speed_factor: float = 10.0
+    domain_id: int | None = None
+    log: Any = field(default=print, repr=False)
+
+    def say(self, text: str) -> None:
+        self.log(f"[demo] {text}")
+
+
+def identification_runs(w: Workflow, speeds_mps: Sequence[float], *, length_m: float, passes: int = 2,
+                        seed: int = 1) -> list[Path]:
+    """One recorded run per speed: `passes` lines back and forth under the identification pilot."""
+    bags = []
+    lines = back_and_forth(ORIGIN_DEG, length_m=length_m, passes=passes)
+    for i, speed in enumerate(speeds_mps):
+        bag = w.out / "bags" / f"identification_{i + 1}_{speed:.1f}mps"
+        if bag.exists():
+            raise GraphError(f"{bag} exists already; choose another --out or remove it")
+        duration = passes * (length_m / speed + 60.0)
+        w.say(f"identification run {i + 1}/{len(speeds_mps)}: {passes} passes of {length_m:.0f} m at {speed} m/s -> {bag.name}")
+        run = run_sim(SimRun(
+            lines=lines, duration_s=duration, driver=Driver.PILOT, record_bag=bag, settle_s=5.0,
+            sim={"speed_factor": w.speed_factor, "plant.cruise_speed_mps": speed, "plant.seed": seed + i},
+            pilot={"seed": seed + i}, recorder={"topics": RUN_TOPICS}, wall_timeout_s=duration / w.speed_factor * 3 + 60,
+        ), params_dir=w.params_dir, log_dir=w.out / "logs" / bag.name, domain_id=w.domain_id)
+        _require_clean_exit(run, bag.name)
+        w.say(f"  {run.sim_s:.0f} s sim in {run.wall_s:.0f} s wall ({run.real_time_factor:.1f}x)")
+        bags.append(bag)
+    return bags
+
+
+def _require_clean_exit(run: ClosedLoopRun, label: str) -> None:
+    bad = {k: v for k, v in run.exit_codes.items() if v != 0}
+    if bad:
+        raise GraphError(f"{label}: nodes exited with {bad}")
+
+
+def _tool(executable: str, args: Sequence[str], w: Workflow) -> str:
+    cmd = [str(executable_path("atlantis_gnc", executable)), *args]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise GraphError(f"{executable} failed (exit {proc.returncode}):\n{proc.stderr.strip()}")
+    return proc.stdout
+
+
+def identify_model(w: Workflow, bags: Sequence[Path], *, order: int | None, observer_order: int = 80) -> Path:
+    """Run the `identify` executable on the bags; the model file."""
+    model_file = w.out / "model.yaml"
+    args = [*map(str, bags), "-o", str(model_file), "--report-dir", str(w.out / "identification"),
+            "-p", str(observer_order)]
+    if order is not None:
+        args += ["--order", str(order)]
+    w.say(f"identify: {len(bags)} bags, p = {observer_order}, order {order or 'from the Hankel singular values'}")
+    for line in _tool("identify", args, w).splitlines():
+        w.say(f"  {line}")
+    return model_file
+
+
+def design(w: Workflow, model_file: Path, *, cross_track_max_m: float, design_speed_mps: float = 2.0) -> Path:
+    """Run the `design` executable: LQG controller file and the y_max family."""
+    controller_file = w.out / "controller.yaml"
+    out = _tool("design", [str(model_file), "-o", str(controller_file), "--kind", "lqg", "--cross-track-max-m",
+                           str(cross_track_max_m), "--design-speed-mps", str(design_speed_mps),
+                           "--family-dir", str(w.out / "design")], w)
+    for line in out.splitlines():
+        w.say(f"  {line}")
+    return controller_file
+
+
+def closed_loop(w: Workflow, name: str, controller_file: Path, lines: Sequence[GeoLine], *, duration_s: float,
+                sim: Mapping[str, object], settle_s: float = 40.0) -> dict[str, Any]:
+    """One scored closed-loop run across processes, its plots and its summary entry."""
+    w.say(f"closed loop, {name}: {len(lines)} lines, {duration_s:.0f} s sim at {w.speed_factor:g}x")
+    bag = w.out / "bags" / f"run_{name}"
+    run = run_sim(SimRun(
+        lines=lines, duration_s=duration_s, controller_file=controller_file, record_bag=bag, settle_s=settle_s,
+        sim={"speed_factor": w.speed_factor, **sim}, recorder={"topics": RUN_TOPICS},
+        wall_timeout_s=duration_s / w.speed_factor * 3 + 60,
+    ), params_dir=w.params_dir, log_dir=w.out / "logs" / name, domain_id=w.domain_id)
+    _require_clean_exit(run, name)
+    if run.score is None:
+        raise GraphError(f"{name}: no scored samples (the boat never settled on a line); logs in {w.out / 'logs' / name}")
+    s, samples = run.score, run.samples
+    figures = w.out / "figures"
+    plane = LocalTangentPlane(*ORIGIN_DEG)
+    enu = [(*plane.to_enu(ln.start_latitude_deg, ln.start_longitude_deg)[:2], *plane.to_enu(ln.end_latitude_deg, ln.end_longitude_deg)[:2])
+           for ln in lines]
+    plots.trajectory(np.array(samples.true_east_m), np.array(samples.true_north_m), enu, figures / f"{name}_trajectory.png",
+                     f"{name}: track (Fig. 11/14)")
+    plots.cross_track_history(np.array(samples.time_s), np.array(samples.cross_track_m), np.array(samples.true_time_s),
+                              np.array(samples.true_cross_track_m), figures / f"{name}_cross_track.png",
+                              f"{name}: cross-track on the controlled segments (Fig. 12/15)")
+    plots.cross_track_histogram(np.array(samples.cross_track_m), np.array(samples.true_cross_track_m),
+                                figures / f"{name}_histogram.png", f"{name}: cross-track distribution (Fig. 13/16)")
+    wind = np.array(samples.true_wind_mps)
+    speed = np.array(samples.true_speed_mps)
+    entry: dict[str, Any] = {
+        **{k: getattr(s, k) for k in SCORE_KEYS}, "samples": s.samples, "true_samples": s.true_samples,
+        "sim_s": run.sim_s, "wall_s": run.wall_s, "real_time_factor": run.real_time_factor, "bag": str(bag),
+        "speed_mean_mps": float(speed.mean()) if speed.size else math.nan,
+        "speed_min_mps": float(speed.min()) if speed.size else math.nan,
+        "speed_max_mps": float(speed.max()) if speed.size else math.nan,
+    }
+    if sim.get("plant.propulsion") == "wing_sail" and wind.size:
+        plots.wind_and_speed(np.array(samples.true_all_time_s), wind, speed, figures / f"{name}_wind.png",
+                             f"{name}: true wind and boat speed")
+        entry.update(wind_mean_mps=float(wind.mean()), wind_min_mps=float(wind.min()), wind_max_mps=float(wind.max()),
+                     wind_variation=float((wind.max() - wind.min()) / wind.mean()))
+    w.say(f"  STE mean {s.cross_track_mean_m:+.3f} m std {s.cross_track_std_m:.3f} m; TSE mean "
+          f"{s.true_cross_track_mean_m:+.3f} m std {s.true_cross_track_std_m:.3f} m ({run.real_time_factor:.1f}x)")
+    return entry
+
+
+def speed_comparison(w: Workflow, lqg: ControllerDesign, *, speeds_mps: Sequence[float], cross_track_max_m: float,
+                     kinematic_cross_track_max_m: float, paper_cross_track_max_m: float = 0.1,
+                     design_speed_mps: float = 2.0, duration_s: float = 150.0, settle_s: float = 60.0) -> dict[str, Any]:
+    """Section 3 on the simulated boat: cross-track std against speed per controller (inf: diverged).
+
+    The kinematic designs use `kinematic_cross_track_max_m`: at the paper's
+    y_max of eq. (25) (`paper_cross_track_max_m`) they limit-cycle against
+    the yaw lag the kinematic model does not have (shown by one more row),
+    which is why the paper identifies a model.
+    """
+    limit = math.radians(25.0)
+    invariant_model = discretize(normalized_kinematic_model())
+
+    def invariant(y_max: float) -> ControllerDesign:
+        return design_controller(
+            invariant_model, rudder_rate_max_rad_s=limit, kind=ControllerKind.KINEMATIC_LQR,
+            cross_track_max=normalized_cross_track_max(y_max, design_speed_mps, invariant_model.normalization),
+        )
+
+    fixed = design_controller(discretize(kinematic_model(speed_mps=design_speed_mps)),
+                              cross_track_max=kinematic_cross_track_max_m, rudder_rate_max_rad_s=limit,
+                              kind=ControllerKind.KINEMATIC_LQR)
+    controllers = {
+        f"kinematic LQR, fixed speed {design_speed_mps:g} m/s, y_max {kinematic_cross_track_max_m:g} m": (fixed, Normalization.NONE),
+        f"kinematic LQR, velocity-invariant, y_max {kinematic_cross_track_max_m:g} m": (invariant(kinematic_cross_track_max_m), Normalization.EXACT),
+        f"kinematic LQR, velocity-invariant, y_max {paper_cross_track_max_m:g} m": (invariant(paper_cross_track_max_m), Normalization.EXACT),
+        f"identified LQG, velocity-invariant, y_max {cross_track_max_m:g} m": (lqg, lqg.model.normalization),
+    }
+    line = GeoLine(1, *ORIGIN_DEG, *LocalTangentPlane(*ORIGIN_DEG).to_geodetic(5000.0, 0.0)[:2])
+    table: dict[str, list[float]] = {}
+    for label, (controller, kind) in controllers.items():
+        table[label] = []
+        for speed in speeds_mps:
+            plant = CatamaranPlant(PlantParameters(cruise_speed_mps=speed, seed=17))
+            plant.state = replace(plant.state, north_m=2.0)
+            table[label].append(cross_track_std_m(
+                run_offline(plant, line, _law(controller, kind), duration_s=duration_s,
+                            normalization=SpeedNormalization(kind)), settle_s))
+        w.say(f"  {label}: " + ", ".join(f"{v:g} m/s {s:.3f}" for v, s in zip(speeds_mps, table[label])))
+    plots.speed_sweep(np.array(speeds_mps), {k: np.array(v) for k, v in table.items()},
+                      w.out / "figures" / "speed_comparison.png")
+    return {"speeds_mps": list(speeds_mps), "cross_track_std_m": table}
+
+
+def _law(design: ControllerDesign, kind: Normalization) -> Any:
+    controller = LqgController(design)
+
+    def law(e: TrackErrorRecord) -> float:
+        if kind is Normalization.NONE:
+            y = np.array([e.cross_track_m, e.azimuth_error_rad, e.rudder_angle_rad])
+        else:
+            y = np.array([e.cross_track_normalized, e.azimuth_error_normalized, e.rudder_angle_rad])
+        return controller.step(y).rudder_rate_rad_s
+
+    return law
