@@ -31,7 +31,14 @@ from atlantis_gnc.core.lqg import load_controller
 from atlantis_gnc.core.statespace import load_model
 from atlantis_sim.closed_loop import back_and_forth, straight_line
 from atlantis_sim.workflow import (
-    ORIGIN_DEG, SCORE_KEYS, Workflow, closed_loop, design, identification_runs, identify_model, speed_comparison,
+    ORIGIN_DEG,
+    SCORE_KEYS,
+    Workflow,
+    closed_loop,
+    design,
+    identification_runs,
+    identify_model,
+    speed_comparison,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -104,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     text.append("paper: STE mean < 0.03 m, std 0.10-0.15 m (trolling), < 0.30 m (wing); TSE < 1 m with 0.36 m sensor error")
     for label, values in comparison["cross_track_std_m"].items():
         text.append(f"{label}: STE std by speed " + ", ".join(
-            f"{v:g} m/s {'unstable' if s == float('inf') else f'{s:.3f} m'}" for v, s in zip(comparison["speeds_mps"], values)))
+            f"{v:g} m/s {'unstable' if s == float('inf') else f'{s:.3f} m'}" for v, s in zip(comparison["speeds_mps"], values, strict=True)))
     text.append(f"total {summary['total_wall_s']:.0f} s; figures in {out / 'figures'}")
     (out / "summary.txt").write_text("\n".join(text) + "\n")
     for line in text:

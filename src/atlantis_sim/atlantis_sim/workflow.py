@@ -201,7 +201,7 @@ def speed_comparison(w: Workflow, lqg: ControllerDesign, *, speeds_mps: Sequence
             table[label].append(cross_track_std_m(
                 run_offline(plant, line, _law(controller, kind), duration_s=duration_s,
                             normalization=SpeedNormalization(kind)), settle_s))
-        w.say(f"  {label}: " + ", ".join(f"{v:g} m/s {s:.3f}" for v, s in zip(speeds_mps, table[label])))
+        w.say(f"  {label}: " + ", ".join(f"{v:g} m/s {s:.3f}" for v, s in zip(speeds_mps, table[label], strict=True)))
     plots.speed_sweep(np.array(speeds_mps), {k: np.array(v) for k, v in table.items()},
                       w.out / "figures" / "speed_comparison.png")
     return {"speeds_mps": list(speeds_mps), "cross_track_std_m": table}

@@ -22,7 +22,15 @@ from atlantis_gnc.core.errors import GeometryError
 from atlantis_gnc.core.guidance import GeoLine, Mission, Phase, course_over_ground, invalid_track_error, track_error
 from atlantis_gnc.core.guidance import TrackError as TrackErrorRecord
 from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
-from atlantis_gnc.ros import COMMAND_QOS, SENSOR_QOS, ParameterSpec, declare_parameters, ns_to_stamp, run_node, stamp_to_ns
+from atlantis_gnc.ros import (
+    COMMAND_QOS,
+    SENSOR_QOS,
+    ParameterSpec,
+    declare_parameters,
+    ns_to_stamp,
+    run_node,
+    stamp_to_ns,
+)
 from atlantis_msgs.msg import Heading, RudderAngle, TrackError
 from atlantis_msgs.srv import SetMission
 

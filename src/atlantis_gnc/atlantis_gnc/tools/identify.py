@@ -73,7 +73,7 @@ def report(result: IdentificationResult, train: Sequence[IoRecord], held: Sequen
         parts = [
             f"{name} open loop {ol:.4g} {unit} ({fo:.0f} %), observer {ob:.4g} {unit} ({fb:.0f} %)"
             for name, ol, ob, fo, fb, unit in zip(OUTPUT_NAMES, check.error_std_open_loop, check.error_std_observer,
-                                                   check.fit_open_loop, check.fit_observer, check.physical_units)
+                                                   check.fit_open_loop, check.fit_observer, check.physical_units, strict=True)
         ]
         lines.append(f"  {check.record_name}: " + "; ".join(parts))
     lines.append(f"took {seconds:.1f} s")
@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
 
         plots.hankel_singular_values(result.hankel_singular_values[:30], result.model.n_states,
                                      report_dir / "hankel_singular_values.png")
-        for i, (record, check) in enumerate(zip(held, checks)):
+        for i, (record, check) in enumerate(zip(held, checks, strict=True)):
             plots.reconstruction(record, check, report_dir / f"reconstruction_{i + 1}.png", OUTPUT_NAMES, result.model)
         save_model(args.output, result.model)
         (report_dir / "report.txt").write_text(text)
