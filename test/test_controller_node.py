@@ -105,3 +105,14 @@ def test_bad_controller_file_stops_the_node_with_a_clear_message(ros_context, tm
     bad.write_text("format: something-else\n")
     with pytest.raises(ValueError, match="controller file rejected: .*expected format 'atlantis_gnc/controller'"):
         LqgControllerNode(context=ros_context, parameter_overrides=[Parameter("controller_file", value=str(bad))])
+
+
+def test_far_off_the_line_the_cross_track_is_clipped_not_saturating_the_loop(harness):
+    limit = harness.node.cross_track_limit_m
+    def y(cross_track_m):
+        msg = TrackError(cross_track_m=cross_track_m, cross_track_normalized=cross_track_m / 4.0,
+                         azimuth_error_normalized=0.1, rudder_angle_rad=0.05)
+        return harness.node.measurement(msg)
+    assert y(limit / 2).tolist() == pytest.approx([limit / 8, 0.1, 0.05])
+    assert y(40.0).tolist() == pytest.approx([limit / 4, 0.1, 0.05])
+    assert y(-40.0)[0] == pytest.approx(-limit / 4)

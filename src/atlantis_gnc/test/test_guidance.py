@@ -6,7 +6,7 @@ import pytest
 
 from atlantis_gnc.core.errors import GeometryError
 from atlantis_gnc.core.geodesy import LocalTangentPlane
-from atlantis_gnc.core.guidance import GeoLine, Mission, Phase, track_error, wrap_angle
+from atlantis_gnc.core.guidance import GeoLine, Mission, Phase, track_error, turn_direction, wrap_angle
 from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
 
 ORIGIN = (36.8, -121.8)
@@ -102,3 +102,20 @@ def test_core_modules_do_not_import_rclpy():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert int(proc.stdout.split()[0]) >= 10
+
+
+def test_turn_direction_short_way_round_and_u_turn_toward_the_next_line():
+    assert turn_direction(math.radians(30), 0.0) == -1.0   # course left of the line: turn to starboard
+    assert turn_direction(math.radians(-30), 0.0) == 1.0
+    # Heading east at the end of a line; the next line runs west 30 m to the north (on the boat's port side).
+    plane = LocalTangentPlane(36.8, -121.8)
+    lat_a, lon_a, _ = plane.to_geodetic(200.0, 30.0)
+    lat_b, lon_b, _ = plane.to_geodetic(0.0, 30.0)
+    west = GeoLine(2, lat_a, lon_a, lat_b, lon_b)
+    for noise in (-1e-3, 1e-3):  # psi is +-pi: its sign is noise
+        y, _, psi = west.errors(*west.plane.to_enu(*plane.to_geodetic(200.0, 0.0)[:2])[:2], noise)
+        assert abs(psi) > math.radians(170)
+        assert turn_direction(psi, y) == 1.0  # to port
+    # Heading east 30 m north of the westbound line: it is on the boat's starboard side.
+    y, _, psi = west.errors(*west.plane.to_enu(*plane.to_geodetic(200.0, 60.0)[:2])[:2], 1e-3)
+    assert turn_direction(psi, y) == -1.0

@@ -107,3 +107,21 @@ def test_bryson_rejects_bad_maxima():
         BrysonWeights((np.inf, np.inf, np.inf), (0.4,))
     with pytest.raises(DesignError, match="weights need 3 output"):
         design_lqr(kinematic_model(speed_mps=2.0), BrysonWeights((0.1,), (0.4,)))
+
+
+def test_design_tool_writes_the_y_max_family_and_pole_zero_plot(tmp_path):
+    from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
+    from atlantis_gnc.core.statespace import save_model
+    from atlantis_gnc.tools import design
+
+    model_file = save_model(tmp_path / "model.yaml", discretize(normalized_kinematic_model()))
+    out = tmp_path / "family"
+    assert design.main([str(model_file), "-o", str(tmp_path / "c.yaml"), "--kind", "kinematic_lqr",
+                        "--family-dir", str(out)]) == 0
+    rows = (out / "family.txt").read_text().splitlines()[1:]
+    assert [float(r.split()[0]) for r in rows] == list(design.FAMILY_CROSS_TRACK_MAX_M)
+    k1 = [float(r.split("[[")[1].split(",")[0]) for r in rows]
+    assert k1 == sorted(k1, reverse=True)  # a looser cross-track bound, a smaller gain
+    assert (out / "pole_zero.png").stat().st_size > 10_000
+    assert design.main([str(tmp_path / "missing.yaml"), "-o", str(tmp_path / "x.yaml")]) == 2
+    assert not (tmp_path / "x.yaml").exists()

@@ -136,6 +136,9 @@ def _read_bag(path: Path, store: Typestore, progress: Progress | None) -> tuple[
         raise
     except (ReaderError, OSError, KeyError, ValueError, IndexError, TypeError) as exc:
         raise BagError(f"{path}: cannot read the bag ({type(exc).__name__}: {exc})") from exc
+    for topic, rows in ((TRACK_ERROR_TOPIC, errors), (COMMAND_TOPIC, commands)):
+        if not rows:
+            raise BagError(f"{path}: no messages on {topic}")
     if progress is not None:
         progress(path.name, 1.0)
     return np.array(errors, dtype=float).reshape(-1, 8), np.array(commands, dtype=float).reshape(-1, 3)

@@ -54,8 +54,8 @@ class RecorderNode(Node):
         self.typestore = atlantis_typestore()
         self.path = Path(p["output"])
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.writer = Writer(self.path, version=9, storage_plugin=_STORAGE[p["storage"]])
         try:
+            self.writer = Writer(self.path, version=9, storage_plugin=_STORAGE[p["storage"]])
             self.writer.open()
         except WriterError as exc:
             raise ValueError(f"cannot create the bag {self.path}: {exc}") from exc

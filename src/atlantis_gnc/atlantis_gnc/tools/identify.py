@@ -50,7 +50,7 @@ def split_passes(records: Sequence[IoRecord], every: int) -> tuple[list[IoRecord
 
 
 def _progress(name: str, fraction: float) -> None:
-    print(f"\r[identify] reading {name}: {100 * fraction:5.1f} %", end="" if fraction < 1 else "\n", file=sys.stderr, flush=True)
+    print(f"\r[identify] reading passes from {name}: {100 * fraction:5.1f} %", end="" if fraction < 1 else "\n", file=sys.stderr, flush=True)
 
 
 def report(result: IdentificationResult, train: Sequence[IoRecord], held: Sequence[IoRecord],

@@ -1,0 +1,173 @@
+"""Bags of identification passes -> `identify` -> model file; and every way a bag can be bad (issue 6).
+
+The bags are real rosbag2 bags written with rosbags and our message
+definitions; the passes come from the plant core under the pilot, offline.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+from atlantis_gnc.core.bags import PassOptions, atlantis_typestore, read_passes
+from atlantis_gnc.core.errors import BagError
+from atlantis_gnc.core.guidance import GeoLine
+from atlantis_gnc.core.normalization import SpeedNormalization
+from atlantis_gnc.core.statespace import load_model
+from atlantis_gnc.tools import identify
+from atlantis_sim.core.offline import run_offline
+from atlantis_sim.core.pilot import IdentificationPilot, PilotParameters
+from atlantis_sim.core.plant import CatamaranPlant, PlantParameters
+
+STORE = atlantis_typestore()
+TrackError = STORE.types["atlantis_msgs/msg/TrackError"]
+RudderCommand = STORE.types["atlantis_msgs/msg/RudderCommand"]
+Header = STORE.types["std_msgs/msg/Header"]
+Time = STORE.types["builtin_interfaces/msg/Time"]
+LINE = GeoLine(1, 36.8, -121.8, 36.8, -121.79)
+
+
+def pilot_pass(speed_mps: float, seed: int, seconds: float):
+    plant = CatamaranPlant(PlantParameters(cruise_speed_mps=speed_mps, seed=seed))
+    pilot = IdentificationPilot(PilotParameters(seed=seed, rudder_limit_rad=math.radians(15)))
+    clock = {"t": 0.0}
+
+    def law(e):
+        clock["t"] += 0.2
+        return pilot.command(clock["t"], e.cross_track_m, e.azimuth_error_rad, e.rudder_angle_rad)
+
+    return run_offline(plant, LINE, law, duration_s=seconds)
+
+
+def header(t_s: float):
+    sec, nsec = divmod(round(t_s * 1e9), 10**9)
+    return Header(stamp=Time(sec=sec, nanosec=nsec), frame_id="")
+
+
+def write_bag(path: Path, passes: list, *, jitter_s: float = 0.03, topics=("track", "command"), storage=StoragePlugin.MCAP):
+    rng = np.random.default_rng(0)
+    with Writer(path, version=9, storage_plugin=storage) as writer:
+        if "track" in topics:
+            track = writer.add_connection("/atlantis/track_error", "atlantis_msgs/msg/TrackError", typestore=STORE)
+        if "command" in topics:
+            command = writer.add_connection("/atlantis/rudder/command", "atlantis_msgs/msg/RudderCommand", typestore=STORE)
+        t0 = 0.0
+        for line_id, run in enumerate(passes, start=1):
+            for k in range(run.time_s.size):
+                t = t0 + run.time_s[k] + rng.uniform(0, jitter_s)
+                msg = TrackError(
+                    header=header(t), line_id=line_id, valid=True, phase=0, turn_direction=0.0,
+                    cross_track_m=run.cross_track_m[k], azimuth_error_rad=run.azimuth_error_rad[k], along_track_m=0.0,
+                    line_length_m=1000.0, speed_mps=run.speed_mps[k], rudder_angle_rad=run.rudder_angle_rad[k],
+                    normalization=1, normalization_speed_mps=run.speed_mps[k], cross_track_normalized=0.0,
+                    azimuth_error_normalized=0.0)
+                ns = round(t * 1e9)
+                if "track" in topics:
+                    writer.write(track, ns, STORE.serialize_cdr(msg, TrackError.__msgtype__))
+                if "command" in topics:
+                    cmd = RudderCommand(header=header(t), mode=2, rudder_rate_rad_s=run.command_rad_s[k], saturated=False)
+                    writer.write(command, ns + 1000, STORE.serialize_cdr(cmd, RudderCommand.__msgtype__))
+            t0 += run.time_s[-1] + 30.0
+
+
+@pytest.fixture(scope="module")
+def passes():
+    return [pilot_pass(speed, seed, 120.0) for seed, speed in enumerate([1.5, 2.5, 3.5, 2.0, 3.0])]
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory, passes):
+    path = tmp_path_factory.mktemp("bags") / "passes"
+    write_bag(path, passes)
+    return path
+
+
+def test_passes_are_cut_and_resampled_onto_the_gnc_grid(bag, passes):
+    records = read_passes([bag], PassOptions(settle_s=5.0))
+    assert len(records) == len(passes)
+    for record, run in zip(records, passes, strict=True):
+        assert record.dt_s == 0.2
+        assert 30.0 / 0.2 <= record.n_samples <= (run.time_s[-1] - 5.0) / 0.2 + 1
+        assert set(np.round(np.unique(record.u) / math.radians(25), 6)) <= {-1.0, 0.0, 1.0}
+        v = record.speed_mps
+        norm = SpeedNormalization()
+        y, psi = norm.denormalize(record.y[:, 0], record.y[:, 1], v)
+        # the resampled cross-track stays within what the pass saw
+        assert np.max(np.abs(y)) <= np.max(np.abs(run.cross_track_m)) + 1e-9
+        assert np.all(np.abs(psi) <= math.radians(60))
+
+
+def test_identify_writes_the_model_report_and_plots(bag, tmp_path, capsys):
+    model_file = tmp_path / "model.yaml"
+    assert identify.main([str(bag), "-o", str(model_file), "--order", "4", "-p", "40"]) == 0
+    model = load_model(model_file, require_observer=True)
+    assert model.n_states == 4 and model.n_inputs == 1 and model.n_outputs == 3 and model.dt_s == 0.2
+    assert model.provenance["bags"] == [str(bag.resolve())] and model.provenance["held_out"]
+    assert model.is_observer_stable()
+    report = (tmp_path / "report.txt").read_text()
+    assert "held-out reconstruction" in report and "observer" in report
+    assert (tmp_path / "hankel_singular_values.png").stat().st_size > 10_000
+    assert (tmp_path / "reconstruction_1.png").stat().st_size > 10_000
+    assert "reading passes" in capsys.readouterr().err
+
+
+def fails(args, tmp_path, capsys, message):
+    model_file = tmp_path / "model.yaml"
+    assert identify.main([*map(str, args), "-o", str(model_file)]) == 2
+    err = capsys.readouterr().err
+    assert message in err, err
+    assert not model_file.exists()
+
+
+def test_missing_bag(tmp_path, capsys):
+    fails([tmp_path / "nope"], tmp_path, capsys, "no such bag")
+
+
+def test_bag_without_metadata_is_refused(bag, tmp_path, capsys):
+    broken = tmp_path / "killed"
+    shutil.copytree(bag, broken)
+    (broken / "metadata.yaml").unlink()
+    fails([broken], tmp_path, capsys, "cannot read the bag")
+
+
+def test_corrupt_storage_file_is_refused(bag, tmp_path, capsys):
+    broken = tmp_path / "corrupt"
+    shutil.copytree(bag, broken)
+    storage = next(broken.glob("*.mcap"))
+    storage.write_bytes(storage.read_bytes()[:2000])
+    fails([broken], tmp_path, capsys, "cannot read the bag")
+
+
+def test_a_topic_without_messages_is_named(passes, tmp_path):
+    path = tmp_path / "empty_commands"
+    with Writer(path, version=9) as writer:
+        writer.add_connection("/atlantis/rudder/command", "atlantis_msgs/msg/RudderCommand", typestore=STORE)
+        track = writer.add_connection("/atlantis/track_error", "atlantis_msgs/msg/TrackError", typestore=STORE)
+        writer.write(track, 1, STORE.serialize_cdr(TrackError(
+            header=header(0.0), line_id=1, valid=True, phase=0, turn_direction=0.0, cross_track_m=0.0,
+            azimuth_error_rad=0.0, along_track_m=0.0, line_length_m=1.0, speed_mps=1.0, rudder_angle_rad=0.0,
+            normalization=1, normalization_speed_mps=1.0, cross_track_normalized=0.0, azimuth_error_normalized=0.0),
+            TrackError.__msgtype__))
+    with pytest.raises(BagError, match="no messages on /atlantis/rudder/command"):
+        read_passes([path])
+
+
+def test_missing_topics_are_named(passes, tmp_path, capsys):
+    path = tmp_path / "no_commands"
+    write_bag(path, passes[:1], topics=("track",), storage=StoragePlugin.SQLITE3)
+    with pytest.raises(BagError, match="missing topics"):
+        read_passes([path])
+    path2 = tmp_path / "only_commands"
+    write_bag(path2, passes[:1], topics=("command",))
+    fails([path2], tmp_path, capsys, "missing topics ['/atlantis/track_error']")
+
+
+def test_too_little_data(tmp_path, capsys):
+    path = tmp_path / "short"
+    write_bag(path, [pilot_pass(2.0, 1, 20.0)])
+    fails([path], tmp_path, capsys, "no identification pass of at least 30 s")

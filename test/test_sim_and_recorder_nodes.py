@@ -1,0 +1,146 @@
+"""plant_sim, identification_pilot and recorder in-process on real rclpy, DDS and python-can's virtual bus."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections import Counter
+
+import can
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosbags.rosbag2 import Reader
+from rosgraph_msgs.msg import Clock
+
+from atlantis_can_bridge.core.dbc import CanCodec
+from atlantis_gnc.core.bags import atlantis_typestore
+from atlantis_gnc.nodes.recorder import RecorderNode
+from atlantis_gnc.ros import COMMAND_QOS, stamp_to_ns
+from atlantis_msgs.msg import RudderCommand, TrackError, TrueState
+from atlantis_sim.nodes.identification_pilot import IdentificationPilotNode
+from atlantis_sim.nodes.plant_sim import PlantSimNode
+
+CODEC = CanCodec()
+_channels = itertools.count()
+
+
+def spin_until(executor, condition, timeout_s=15.0):
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        executor.spin_once(timeout_sec=0.005)
+
+
+@pytest.fixture
+def sim(ros_context):
+    channel = f"sim_test_{next(_channels)}"
+    node = PlantSimNode(context=ros_context, parameter_overrides=[
+        Parameter("channel", value=channel), Parameter("speed_factor", value=5.0),
+        Parameter("plant.seed", value=4), Parameter("command_timeout_s", value=0.5)])
+    bus = can.Bus(interface="virtual", channel=channel)
+    probe = Node("probe", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    executor.add_node(probe)
+    yield node, bus, probe, executor
+    bus.shutdown()
+    node.destroy_node()
+    probe.destroy_node()
+
+
+def test_plant_sim_sends_each_module_at_its_dbc_cycle_time_and_publishes_clock(sim):
+    node, bus, probe, executor = sim
+    clocks: list[int] = []
+    truths: list[TrueState] = []
+    probe.create_subscription(Clock, "/clock", lambda m: clocks.append(stamp_to_ns(m.clock)), 10)
+    probe.create_subscription(TrueState, "/atlantis/sim/true_state", truths.append, COMMAND_QOS)
+    counts: Counter[str] = Counter()
+    spin_until(executor, lambda: node.plant.state.time_s >= 1.0)
+    while (msg := bus.recv(timeout=0.0)) is not None:
+        counts[CODEC.decode(msg.arbitration_id, bytes(msg.data)).name] += 1
+    seconds = node.plant.state.time_s
+    for name in ("Heading", "RudderAngle", "HullSpeed"):
+        assert counts[name] == pytest.approx(100 * seconds, abs=3)
+    for name in ("GPS_Position", "GPS_Velocity", "ApparentWind", "WingTail"):
+        assert counts[name] == pytest.approx(10 * seconds, abs=2)
+    assert counts["Heartbeat_GPS"] >= 1 and "RudderCommand" not in counts
+    assert clocks and clocks == sorted(clocks) and clocks[-1] > 0.5e9
+    assert truths and truths[-1].water_speed_mps == pytest.approx(2.0, abs=0.05)
+
+
+def test_plant_sim_rudder_follows_command_frames_and_holds_without_them(sim):
+    node, bus, _, executor = sim
+    frame_id, data = CODEC.encode("RudderCommand", {"rudder_rate_rad_s": 0.2, "mode": 0, "counter": 1})
+    start = node.plant.state.time_s
+    while node.plant.state.time_s < start + 0.3:
+        bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+        executor.spin_once(timeout_sec=0.01)
+    moved = node.plant.state.rudder_angle_rad
+    assert moved > 0.03
+    spin_until(executor, lambda: node.plant.state.time_s > start + 1.5)
+    assert node.plant.state.rudder_rate_rad_s == 0.0  # no command for longer than its timeout: hold
+    bad_id, bad = CODEC.frame_id("RudderCommand"), bytes([0xFF, 0x7F, 9, 0])  # out-of-range rate, unknown mode
+    bus.send(can.Message(arbitration_id=bad_id, data=bad, is_extended_id=False))
+    spin_until(executor, lambda: node.bad_command_frames == 1)
+    assert node.plant.state.rudder_rate_rad_s == 0.0
+
+
+def test_pilot_answers_each_track_error_with_an_open_loop_command_and_holds_on_invalid(ros_context):
+    pilot = IdentificationPilotNode(context=ros_context, parameter_overrides=[Parameter("seed", value=3)])
+    probe = Node("probe", context=ros_context)
+    commands: list[RudderCommand] = []
+    probe.create_subscription(RudderCommand, "/atlantis/rudder/command", commands.append, COMMAND_QOS)
+    pub = probe.create_publisher(TrackError, "/atlantis/track_error", COMMAND_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(pilot)
+    executor.add_node(probe)
+    spin_until(executor, lambda: pub.get_subscription_count() > 0 and pilot.command_pub.get_subscription_count() > 0)
+    for k in range(20):
+        msg = TrackError(valid=k != 10, phase=TrackError.PHASE_TRACKING, cross_track_m=0.5,
+                         azimuth_error_rad=0.1 if k != 11 else math.nan, rudder_angle_rad=0.0)
+        msg.header.stamp.sec = k
+        pub.publish(msg)
+        spin_until(executor, lambda n=k: len(commands) > n)
+    assert [c.header.stamp.sec for c in commands] == list(range(20))
+    assert {commands[10].mode, commands[11].mode} == {RudderCommand.MODE_HOLD}
+    assert commands[10].rudder_rate_rad_s == 0.0
+    rates = {round(c.rudder_rate_rad_s / math.radians(25), 9) for c in commands if c.mode == RudderCommand.MODE_OPEN_LOOP}
+    assert rates <= {-1.0, 0.0, 1.0} and len(rates) >= 2
+    pilot.destroy_node()
+    probe.destroy_node()
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_recorder_writes_a_bag_any_rosbag2_reader_opens(ros_context, tmp_path, storage):
+    bag = tmp_path / "bag"
+    recorder = RecorderNode(context=ros_context, parameter_overrides=[
+        Parameter("output", value=str(bag)), Parameter("storage", value=storage),
+        Parameter("topics", value=["/atlantis/track_error", "/atlantis/rudder/command"]),
+        Parameter("discovery_period_s", value=0.05)])
+    probe = Node("probe", context=ros_context)
+    pub = probe.create_publisher(TrackError, "/atlantis/track_error", COMMAND_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(probe)
+    spin_until(executor, lambda: not {"/atlantis/track_error"} & recorder.pending and pub.get_subscription_count() > 0)
+    for k in range(50):
+        pub.publish(TrackError(line_id=7, cross_track_m=0.01 * k, valid=True))
+        executor.spin_once(timeout_sec=0.01)
+    spin_until(executor, lambda: recorder.counts.get("/atlantis/track_error", 0) >= 50)
+    recorder.destroy_node()
+    probe.destroy_node()
+    store = atlantis_typestore()
+    with Reader(bag) as reader:
+        (connection,) = [c for c in reader.connections if c.topic == "/atlantis/track_error"]
+        assert connection.msgtype == "atlantis_msgs/msg/TrackError"
+        values = [store.deserialize_cdr(raw, connection.msgtype).cross_track_m for _, _, raw in reader.messages([connection])]
+    assert values == pytest.approx([0.01 * k for k in range(50)])
+
+
+def test_recorder_refuses_an_existing_bag(ros_context, tmp_path):
+    (tmp_path / "bag").mkdir()
+    with pytest.raises(ValueError, match="cannot create the bag"):
+        RecorderNode(context=ros_context, parameter_overrides=[Parameter("output", value=str(tmp_path / "bag"))])
