@@ -5,7 +5,7 @@ PACKAGE = "atlantis_can_bridge"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, "atlantis_can_bridge.core", "atlantis_can_bridge.nodes"],
+    packages=[PACKAGE, "atlantis_can_bridge.core", "atlantis_can_bridge.nodes", "atlantis_can_bridge.tools"],
     package_data={"atlantis_can_bridge": ['data/atlantis.dbc']},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
@@ -20,6 +20,7 @@ setup(
     entry_points={
         "console_scripts": [
             "can_bridge = atlantis_can_bridge.nodes.can_bridge:main",
+            "can_frame_generator = atlantis_can_bridge.tools.frame_generator:main",
         ],
     },
 )

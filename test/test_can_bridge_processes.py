@@ -1,0 +1,88 @@
+"""can_bridge and a frame generator in separate processes on a udp_multicast bus, inside the private
+network namespace (issue 4); this process reads the bridge's topics and the bus."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import time
+
+import can
+import pytest
+from conftest import PARAMS
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from atlantis_can_bridge.core.dbc import CanCodec
+from atlantis_can_bridge.tools.frame_generator import sequence_of
+from atlantis_gnc.graph import NodeSpec, executable_path, node_graph
+from atlantis_gnc.ros import COMMAND_QOS
+from atlantis_msgs.msg import Heading, RudderCommand
+from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP
+
+pytestmark = pytest.mark.e2e
+DEEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def test_bridge_process_decodes_a_generator_process_and_sends_commands(e2e_env, ros_context, tmp_path):
+    probe = Node("probe", context=ros_context)
+    headings: list[Heading] = []
+    diagnostics: list[DiagnosticArray] = []
+    probe.create_subscription(Heading, "/atlantis/heading", headings.append, DEEP)
+    probe.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, COMMAND_QOS)
+    commands = probe.create_publisher(RudderCommand, "/atlantis/rudder/command", COMMAND_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(probe)
+    codec = CanCodec()
+    bus = None
+
+    def spin_until(condition, timeout_s=20.0):
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            assert time.monotonic() < deadline, "timed out"
+            executor.spin_once(timeout_sec=0.01)
+
+    try:
+        with node_graph(tmp_path / "logs", e2e_env) as graph:
+            graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [PARAMS / "can_bridge.yaml"],
+                                 {"interface": "udp_multicast", "channel": UDP_MULTICAST_GROUP}))
+            spin_until(lambda: commands.get_subscription_count() > 0 and diagnostics)
+            generator = subprocess.run(
+                [str(executable_path("atlantis_can_bridge", "can_frame_generator")), "--rate", "500", "--seconds", "2",
+                 "--garbage-fraction", "0.2", "--channel", UDP_MULTICAST_GROUP],
+                env=e2e_env, capture_output=True, text=True, timeout=30)
+            assert generator.returncode == 0, generator.stderr
+            spin_until(lambda: len(headings) >= 1000, timeout_s=10.0)
+            sequence = [sequence_of(h.yaw_rad) for h in headings]
+            assert sorted(set(sequence)) == list(range(1000))  # each numbered frame published once, exactly
+            bus = can.Bus(interface="udp_multicast", channel=UDP_MULTICAST_GROUP)  # after the generator's burst
+            commands.publish(_command(probe, math.nan))
+            commands.publish(_command(probe, 0.25))
+            deadline, got = time.monotonic() + 5.0, []
+            while time.monotonic() < deadline and not any(f["mode"] == 0 for f in got):
+                executor.spin_once(timeout_sec=0.01)
+                while (msg := bus.recv(timeout=0.0)) is not None:
+                    if msg.arbitration_id == codec.frame_id("RudderCommand"):
+                        got.append(codec.decode(msg.arbitration_id, bytes(msg.data)).signals)
+            control = [f for f in got if f["mode"] == 0]
+            assert control and control[0]["rudder_rate_rad_s"] == pytest.approx(0.25, abs=1e-4)
+            assert all(math.isfinite(f["rudder_rate_rad_s"]) for f in got)
+            diagnostics.clear()
+            spin_until(lambda: diagnostics)
+            bus_status = next(s for s in diagnostics[-1].status if s.name == "can_bridge: bus")
+            values = {kv.key: kv.value for kv in bus_status.values}
+            assert values["state"] == "active" and int(values["unknown_ids"]) > 0
+            graph.check_alive()
+        assert graph.stop() == {"can_bridge": 0}
+    finally:
+        if bus is not None:
+            bus.shutdown()
+        probe.destroy_node()
+
+
+def _command(node: Node, rate: float) -> RudderCommand:
+    msg = RudderCommand(mode=RudderCommand.MODE_CONTROL, rudder_rate_rad_s=rate)
+    msg.header.stamp = node.get_clock().now().to_msg()
+    return msg
