@@ -66,9 +66,11 @@ class ClosedLoopRun:
     exit_codes: Mapping[str, int]
     wall_s: float
     sim_s: float
+    steady_real_time_factor: float
 
     @property
     def real_time_factor(self) -> float:
+        """Sim time over wall time, process start-up included."""
         return self.sim_s / max(self.wall_s, 1e-9)
 
 
@@ -147,10 +149,14 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
                         f"{run.wall_timeout_s} s wall time; node logs in {log_dir}"
                     )
             sim_s = monitor.sim_time_s
+            steady = math.nan
+            if monitor.first_clock is not None:
+                wall0, sim0 = monitor.first_clock
+                steady = (sim_s - sim0) / max(time.monotonic() - wall0, 1e-9)
         exit_codes = graph.stop()
         wall_s = time.monotonic() - started
         s = monitor.samples
         result = score(s.cross_track_m, s.true_cross_track_m) if s.cross_track_m and s.true_cross_track_m else None
-        return ClosedLoopRun(result, s, exit_codes, wall_s, sim_s)
+        return ClosedLoopRun(result, s, exit_codes, wall_s, sim_s, steady)
     finally:
         rclpy.try_shutdown(context=context)

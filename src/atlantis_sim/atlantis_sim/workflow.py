@@ -76,7 +76,7 @@ def identification_runs(w: Workflow, speeds_mps: Sequence[float], *, length_m: f
             pilot={"seed": seed + i}, recorder={"topics": RUN_TOPICS}, wall_timeout_s=duration / w.speed_factor * 3 + 60,
         ), params_dir=w.params_dir, log_dir=w.out / "logs" / bag.name, domain_id=w.domain_id)
         _require_clean_exit(run, bag.name)
-        w.say(f"  {run.sim_s:.0f} s sim in {run.wall_s:.0f} s wall ({run.real_time_factor:.1f}x)")
+        w.say(f"  {run.sim_s:.0f} s sim in {run.wall_s:.0f} s wall ({run.steady_real_time_factor:.1f}x once running)")
         bags.append(bag)
     return bags
 
@@ -148,7 +148,7 @@ def closed_loop(w: Workflow, name: str, controller_file: Path, lines: Sequence[G
     speed = np.array(samples.true_speed_mps)
     entry: dict[str, Any] = {
         **{k: getattr(s, k) for k in SCORE_KEYS}, "samples": s.samples, "true_samples": s.true_samples,
-        "sim_s": run.sim_s, "wall_s": run.wall_s, "real_time_factor": run.real_time_factor, "bag": str(bag),
+        "sim_s": run.sim_s, "wall_s": run.wall_s, "real_time_factor": run.steady_real_time_factor, "bag": str(bag),
         "speed_mean_mps": float(speed.mean()) if speed.size else math.nan,
         "speed_min_mps": float(speed.min()) if speed.size else math.nan,
         "speed_max_mps": float(speed.max()) if speed.size else math.nan,
@@ -159,7 +159,7 @@ def closed_loop(w: Workflow, name: str, controller_file: Path, lines: Sequence[G
         entry.update(wind_mean_mps=float(wind.mean()), wind_min_mps=float(wind.min()), wind_max_mps=float(wind.max()),
                      wind_variation=float((wind.max() - wind.min()) / wind.mean()))
     w.say(f"  STE mean {s.cross_track_mean_m:+.3f} m std {s.cross_track_std_m:.3f} m; TSE mean "
-          f"{s.true_cross_track_mean_m:+.3f} m std {s.true_cross_track_std_m:.3f} m ({run.real_time_factor:.1f}x)")
+          f"{s.true_cross_track_mean_m:+.3f} m std {s.true_cross_track_std_m:.3f} m ({run.steady_real_time_factor:.1f}x)")
     return entry
 
 

@@ -60,9 +60,8 @@ def main(argv: list[str] | None = None) -> int:
         wall0 = time.time() - start
         for k in range(count):
             due = start + k / args.rate
-            while (now := time.perf_counter()) < due:
-                if due - now > 0.002:
-                    time.sleep(0.001)
+            if (wait := due - time.perf_counter()) > 0.0005:  # pace in bursts of about 1 ms: no busy wait
+                time.sleep(wait)
             _, data = codec.encode("Heading", {"yaw_rad": yaw_of(k), "yaw_rate_rad_s": 0.0})
             bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
             sent[k] = wall0 + time.perf_counter()

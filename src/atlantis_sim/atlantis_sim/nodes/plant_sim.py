@@ -8,8 +8,10 @@ CAN bus    sends each sensor module's frames through the DBC at their cycle
 Publishes  /clock (rosgraph_msgs/Clock): every other node runs on sim time;
            /atlantis/sim/true_state (scoring only: no GNC node subscribes).
 
-Integrates at 100 Hz, `speed_factor` times faster than the wall clock; its
-timer is on the steady clock (it is the clock source). Every level of the
+Integrates at 100 Hz, `speed_factor` times faster than the wall clock (it
+catches up after a late tick, at most four ticks' worth at once; when the
+machine cannot keep up, sim time simply runs slower); its timer is on the
+steady clock (it is the clock source). Every level of the
 plant (atlantis_sim.core.plant.PlantParameters) is a parameter `plant.<name>`.
 """
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from typing import Any
 
 import can
@@ -95,6 +98,7 @@ class PlantSimNode(Node):
         self.heartbeat_counters = dict.fromkeys(SIM_MODULES, 0)
         self.gps_counter = 0
         self.steps_per_tick = max(1, round(p["speed_factor"] * p["wall_tick_s"] / params.step_s))
+        self.wall_start: tuple[float, float] | None = None
         self.command_rad_s = 0.0
         self.command_time_s = -math.inf
         self.bad_command_frames = 0
@@ -123,9 +127,18 @@ class PlantSimNode(Node):
             self.command_rad_s = 0.0 if hold else signals["rudder_rate_rad_s"]
             self.command_time_s = self.plant.state.time_s
 
+    def steps_due(self) -> int:
+        """Steps that keep sim time at `speed_factor` x the wall time since the first tick (at most 4 ticks' worth)."""
+        now = time.monotonic()
+        if self.wall_start is None:
+            self.wall_start = (now, self.plant.state.time_s)
+        wall0, sim0 = self.wall_start
+        behind_s = sim0 + self.p["speed_factor"] * (now - wall0) - self.plant.state.time_s
+        return max(0, min(4 * self.steps_per_tick, math.floor(behind_s / self.plant.params.step_s + 1e-9)))
+
     def on_tick(self) -> None:
         self.receive_commands()
-        for _ in range(self.steps_per_tick):
+        for _ in range(self.steps_due()):
             fresh = self.plant.state.time_s - self.command_time_s <= self.p["command_timeout_s"]
             state = self.plant.step(self.command_rad_s if fresh else 0.0)
             self.send_due(state.time_s)

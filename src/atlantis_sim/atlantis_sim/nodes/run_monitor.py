@@ -7,6 +7,7 @@ the demo and the end-to-end tests; not a GNC node.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 from rclpy.context import Context
@@ -48,6 +49,7 @@ class RunMonitor(Node):
         self.active_line: int | None = None
         self.tracking_since_s: float | None = None
         self.seen_tracking = False
+        self.first_clock: tuple[float, float] | None = None  # (wall monotonic s, sim s) of the first /clock
         self.mission_done = False
         self.create_subscription(Clock, "/clock", self.on_clock, 10)
         self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, COMMAND_QOS)
@@ -57,6 +59,8 @@ class RunMonitor(Node):
 
     def on_clock(self, msg: Clock) -> None:
         self.sim_time_s = stamp_to_ns(msg.clock) / 1e9
+        if self.first_clock is None:
+            self.first_clock = (time.monotonic(), self.sim_time_s)
 
     def scoring(self, t: float) -> bool:
         return self.tracking_since_s is not None and t - self.tracking_since_s >= self.settle_s
