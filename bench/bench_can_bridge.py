@@ -48,8 +48,8 @@ def raw_receiver(out: str, seconds: float) -> int:
 
 def main() -> int:
     import rclpy
-    from rclpy.context import Context
     from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.context import Context
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy

@@ -249,11 +249,12 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser("demo", help="run the paper's workflow in simulation (options go to scripts/demo.py)")
     sub.add_parser("test", help="run the whole test suite (options go to pytest)")
     sub.add_parser("bench", help="run the benchmarks; they print figures")
+    sub.add_parser("boat", help="start the onboard graph on a real CAN interface (options go to scripts/boat.py)")
     sub.add_parser("run", help="run a command in the workspace environment (no namespace)")
     sub.add_parser("netns", help="run a command in the workspace environment inside the private network namespace")
     sub.add_parser("shell", help="print the lines that set up this environment in a shell")
     args, extra = parser.parse_known_args(argv)
-    if extra and args.command not in ("demo", "test", "bench", "run", "netns"):
+    if extra and args.command not in ("demo", "test", "bench", "boat", "run", "netns"):
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     extra = extra[1:] if extra[:1] == ["--"] else extra
 
@@ -270,6 +271,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "bench":
         return run_in_workspace([str(venv_python()), str(ROOT / "scripts" / "bench.py"), *extra],
                                 private_net=True, argv=argv)
+    if args.command == "boat":
+        return run_in_workspace([str(venv_python()), str(ROOT / "scripts" / "boat.py"), *extra],
+                                private_net=False, argv=argv)
     if args.command in ("run", "netns"):
         cmd = extra
         if not cmd:

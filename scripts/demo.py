@@ -29,7 +29,7 @@ from pathlib import Path
 
 from atlantis_gnc.core.lqg import load_controller
 from atlantis_gnc.core.statespace import load_model
-from atlantis_sim.closed_loop import back_and_forth, straight_line
+from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, back_and_forth, straight_line
 from atlantis_sim.workflow import (
     ORIGIN_DEG,
     SCORE_KEYS,
@@ -57,6 +57,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cross-track-max-m", type=float, default=0.3, help="Bryson y_max of the LQG design, m")
     parser.add_argument("--kinematic-cross-track-max-m", type=float, default=0.6,
                         help="Bryson y_max of the kinematic LQR designs in the speed comparison, m")
+    private = os.environ.get("ATLANTIS_NETNS") == "private"
+    parser.add_argument("--can-interface", default="udp_multicast" if private else "virtual",
+                        help="bus between plant_sim and can_bridge: udp_multicast (private namespace only), socketcan "
+                             "(with --can-channel vcan0) or virtual (the two in one process); default: udp_multicast "
+                             "inside the private namespace, else virtual")
+    parser.add_argument("--can-channel", help="default: the udp_multicast group, or 'atlantis' for virtual")
     parser.add_argument("--pass-length-m", type=float, default=250.0, help="length of an identification pass, m")
     args = parser.parse_args(argv)
     out: Path = args.out
@@ -64,9 +70,12 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(out)
     out.mkdir(parents=True)
     started = time.monotonic()
+    channel = args.can_channel or (UDP_MULTICAST_GROUP if args.can_interface == "udp_multicast" else "atlantis")
     w = Workflow(out=out, params_dir=ROOT / "params", speed_factor=args.speed_factor,
-                 domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")), log=lambda s: print(s, flush=True))
-    w.say(f"outputs in {out}; network: {os.environ.get('ATLANTIS_NETNS', 'unknown')} namespace")
+                 domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")), can_interface=args.can_interface,
+                 can_channel=channel, log=lambda s: print(s, flush=True))
+    w.say(f"outputs in {out}; network: {os.environ.get('ATLANTIS_NETNS', 'unknown')} namespace; "
+          f"CAN: {args.can_interface}:{channel}")
 
     bags = identification_runs(w, [1.5, 2.5, 3.5], length_m=args.pass_length_m)
     model_file = identify_model(w, bags, order=args.order or None)

@@ -53,6 +53,19 @@ def test_kinematic_lqr_holds_the_line_through_the_can_bridge(env, tmp_path):
         assert "cross_track_m" in topics["/atlantis/track_error"].msgdef.data  # our definitions are in the bag
 
 
+def test_without_a_shared_bus_plant_and_bridge_run_in_one_process_on_the_virtual_bus(env, tmp_path):
+    model = discretize(normalized_kinematic_model())
+    controller = save_controller(tmp_path / "controller.yaml", design_controller(
+        model, cross_track_max=0.6 / 4.0, rudder_rate_max_rad_s=math.radians(25), kind=ControllerKind.KINEMATIC_LQR))
+    run = run_sim(SimRun(
+        lines=[straight_line(ORIGIN_DEG, length_m=400.0)], duration_s=80.0, controller_file=controller, settle_s=30.0,
+        sim={"speed_factor": 10.0, "initial_north_m": 2.0}, can_interface="virtual", can_channel="e2e",
+        wall_timeout_s=90.0,
+    ), params_dir=PARAMS, log_dir=tmp_path / "logs", domain_id=int(env["ROS_DOMAIN_ID"]))
+    assert run.exit_codes == {"line_guidance": 0, "lqg_controller": 0, "sim_with_bridge": 0}
+    assert run.score is not None and run.score.samples > 150 and run.score.cross_track_std_m < 0.3
+
+
 def test_shortened_paper_workflow_from_bags_to_line_following(env, tmp_path):
     w = Workflow(out=tmp_path, params_dir=PARAMS, domain_id=int(env["ROS_DOMAIN_ID"]), log=lambda s: None)
     bags = identification_runs(w, [2.5], length_m=200.0, passes=3)

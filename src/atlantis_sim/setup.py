@@ -20,6 +20,7 @@ setup(
         "console_scripts": [
             "plant_sim = atlantis_sim.nodes.plant_sim:main",
             "identification_pilot = atlantis_sim.nodes.identification_pilot:main",
+            "sim_with_bridge = atlantis_sim.nodes.sim_with_bridge:main",
         ],
     },
 )

@@ -1,8 +1,9 @@
 """One simulated run of the onboard graph across real node processes, watched and scored.
 
 plant_sim (the boat and its CAN modules) and can_bridge share a python-can
-bus (udp_multicast across processes, so only inside a private network
-namespace); line_guidance and either lqg_controller or the identification
+bus: udp_multicast across processes, so only inside a private network
+namespace; socketcan (vcan0) where the machine has it; or python-can's
+virtual bus, with the two in one process (sim_with_bridge); line_guidance and either lqg_controller or the identification
 pilot close the loop over DDS; a recorder can write the run to a bag. This
 process watches with a RunMonitor node, stops everything at the end (on
 failure too) and scores the run (STE from the GPS, TSE from the true state).
@@ -106,6 +107,7 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
     if run.can_interface == "udp_multicast" and os.environ.get("ATLANTIS_NETNS") != "private":
         raise GraphError("udp_multicast CAN traffic must stay inside a private network namespace; "
                          "run through scripts/atlantis.py (make demo / make test)")
+    one_process = run.can_interface == "virtual"  # a virtual bus does not cross processes: sim_with_bridge
     if run.driver is Driver.CONTROLLER and run.controller_file is None:
         raise GraphError("a controller run needs a controller file")
     env = dict(os.environ)
@@ -126,7 +128,9 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
             if run.record_bag is not None:
                 graph.start(NodeSpec("atlantis_gnc", "recorder", [params_dir / "recorder.yaml"],
                                      {"output": str(run.record_bag), **sim_time, **run.recorder}))
-            graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [params_dir / "can_bridge.yaml"], {**can, **sim_time}))
+            if not one_process:
+                graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [params_dir / "can_bridge.yaml"],
+                                     {**can, **sim_time}))
             graph.start(NodeSpec("atlantis_gnc", "line_guidance", [params_dir / "line_guidance.yaml"],
                                  {"lines": _flat(run.lines), **sim_time, **run.guidance}))
             if run.driver is Driver.CONTROLLER:
@@ -135,7 +139,14 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
             else:
                 graph.start(NodeSpec("atlantis_sim", "identification_pilot", [params_dir / "identification_pilot.yaml"],
                                      {**sim_time, **run.pilot}))
-            graph.start(NodeSpec("atlantis_sim", "plant_sim", [params_dir / "plant_sim.yaml"], {**can, **origin, **run.sim}))
+            # every node above and the monitor run on sim time: the plant starts its clock once they listen
+            listeners = len(graph.processes) + 1 + int(one_process)
+            plant = {**can, **origin, "start_after_clock_subscribers": listeners, **run.sim}
+            if one_process:
+                graph.start(NodeSpec("atlantis_sim", "sim_with_bridge",
+                                     [params_dir / "plant_sim.yaml", params_dir / "can_bridge.yaml"], plant))
+            else:
+                graph.start(NodeSpec("atlantis_sim", "plant_sim", [params_dir / "plant_sim.yaml"], plant))
             last_check = 0.0
             while monitor.sim_time_s < run.duration_s and not (run.stop_when_done and monitor.mission_done):
                 executor.spin_once(timeout_sec=0.05)

@@ -31,7 +31,7 @@ from atlantis_gnc.core.lqg import ControllerDesign, ControllerKind, LqgControlle
 from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
 from atlantis_gnc.graph import GraphError, executable_path
 from atlantis_gnc.tools.design import normalized_cross_track_max
-from atlantis_sim.closed_loop import ClosedLoopRun, Driver, SimRun, back_and_forth, run_sim
+from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, ClosedLoopRun, Driver, SimRun, back_and_forth, run_sim
 from atlantis_sim.core.offline import cross_track_std_m, run_offline
 from atlantis_sim.core.plant import CatamaranPlant, PlantParameters
 
@@ -53,7 +53,13 @@ class Workflow:
     params_dir: Path
     speed_factor: float = 10.0
     domain_id: int | None = None
+    can_interface: str = "udp_multicast"
+    can_channel: str = UDP_MULTICAST_GROUP
     log: Any = field(default=print, repr=False)
+
+    @property
+    def can(self) -> dict[str, str]:
+        return {"can_interface": self.can_interface, "can_channel": self.can_channel}
 
     def say(self, text: str) -> None:
         self.log(f"[demo] {text}")
@@ -74,6 +80,7 @@ def identification_runs(w: Workflow, speeds_mps: Sequence[float], *, length_m: f
             lines=lines, duration_s=duration, driver=Driver.PILOT, record_bag=bag, settle_s=5.0,
             sim={"speed_factor": w.speed_factor, "plant.cruise_speed_mps": speed, "plant.seed": seed + i},
             pilot={"seed": seed + i}, recorder={"topics": RUN_TOPICS}, wall_timeout_s=duration / w.speed_factor * 3 + 60,
+            **w.can,
         ), params_dir=w.params_dir, log_dir=w.out / "logs" / bag.name, domain_id=w.domain_id)
         _require_clean_exit(run, bag.name)
         w.say(f"  {run.sim_s:.0f} s sim in {run.wall_s:.0f} s wall ({run.steady_real_time_factor:.1f}x once running)")
@@ -127,7 +134,7 @@ def closed_loop(w: Workflow, name: str, controller_file: Path, lines: Sequence[G
     run = run_sim(SimRun(
         lines=lines, duration_s=duration_s, controller_file=controller_file, record_bag=bag, settle_s=settle_s,
         sim={"speed_factor": w.speed_factor, **sim}, recorder={"topics": RUN_TOPICS},
-        wall_timeout_s=duration_s / w.speed_factor * 3 + 60,
+        wall_timeout_s=duration_s / w.speed_factor * 3 + 60, **w.can,
     ), params_dir=w.params_dir, log_dir=w.out / "logs" / name, domain_id=w.domain_id)
     _require_clean_exit(run, name)
     if run.score is None:

@@ -5,7 +5,7 @@ Only this subpackage and the node modules import rclpy; the cores never do.
 
 from .params import ParameterSpec, declare_parameters
 from .qos import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
-from .spin import run_node
+from .spin import run_node, run_nodes
 from .stamps import ns_to_stamp, stamp_to_ns
 
 __all__ = [
@@ -15,6 +15,7 @@ __all__ = [
     "LATCHED_QOS",
     "SENSOR_QOS",
     "run_node",
+    "run_nodes",
     "stamp_to_ns",
     "ns_to_stamp",
 ]

@@ -14,7 +14,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["run_node", "make_executor", "EXECUTOR_ENV"]
+__all__ = ["run_node", "run_nodes", "make_executor", "EXECUTOR_ENV"]
 
 EXECUTOR_ENV = "ATLANTIS_EXECUTOR"
 """`events` (default) or `single`: the executor every node process spins."""
@@ -34,7 +34,12 @@ _SPIN_TIMEOUT_S = 0.1
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Init rclpy, build the node, spin until Ctrl-C or shutdown, then clean up.
+    """Run the one node `factory` builds; see :func:`run_nodes`."""
+    return run_nodes([factory], args)
+
+
+def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | None = None) -> int:
+    """Init rclpy, build the nodes (one process, one executor), spin until Ctrl-C or shutdown, clean up.
 
     A node may define ``on_shutdown()`` (an actuator-facing node sends its safe
     command there); it runs before the node is destroyed. A failure while
@@ -48,15 +53,17 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.set())
-    node: Node | None = None
+    nodes: list[Node] = []
     try:
         try:
-            node = factory()
+            for factory in factories:
+                nodes.append(factory())
         except (ValueError, OSError) as exc:
             print(f"error: {exc}", file=sys.stderr, flush=True)
             return 2
         executor = make_executor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
         # A bounded wait returns to Python often enough for the flag to be seen
         # even when no message arrives (rclpy.spin would block in C).
         while rclpy.ok() and not stop.is_set():
@@ -64,7 +71,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             hook = getattr(node, "on_shutdown", None)
             if callable(hook) and rclpy.ok():
                 hook()

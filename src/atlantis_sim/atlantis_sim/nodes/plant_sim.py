@@ -55,6 +55,8 @@ PARAMETERS = (
     ParameterSpec("initial_north_m", 0.0, "start position north of the origin, m", read_only=True),
     ParameterSpec("initial_yaw_deg", 0.0, "start heading, ENU yaw, deg", -360.0, 360.0, read_only=True),
     ParameterSpec("true_state_period_s", 0.1, "true-state period, s (sim time)", 0.01, 1.0, read_only=True),
+    ParameterSpec("start_after_clock_subscribers", 0, "wait for this many /clock subscribers before starting", 0, 100, read_only=True),
+    ParameterSpec("start_timeout_s", 20.0, "start anyway after this long waiting for them, s (wall)", 0.0, 600.0, read_only=True),
     ParameterSpec("command_timeout_s", 0.5, "without a rudder command frame for this long the actuator holds, s (sim)", 0.05, 10.0),
 )
 
@@ -99,6 +101,8 @@ class PlantSimNode(Node):
         self.gps_counter = 0
         self.steps_per_tick = max(1, round(p["speed_factor"] * p["wall_tick_s"] / params.step_s))
         self.wall_start: tuple[float, float] | None = None
+        self.created_s = time.monotonic()
+        self.started = False
         self.command_rad_s = 0.0
         self.command_time_s = -math.inf
         self.bad_command_frames = 0
@@ -136,7 +140,19 @@ class PlantSimNode(Node):
         behind_s = sim0 + self.p["speed_factor"] * (now - wall0) - self.plant.state.time_s
         return max(0, min(4 * self.steps_per_tick, math.floor(behind_s / self.plant.params.step_s + 1e-9)))
 
+    def ready(self) -> bool:
+        """True once the nodes that run on sim time are listening (or the wait timed out)."""
+        if self.started:
+            return True
+        waited = time.monotonic() - self.created_s
+        if self.clock_pub.get_subscription_count() >= self.p["start_after_clock_subscribers"] or waited > self.p["start_timeout_s"]:
+            self.started = True
+            self.get_logger().info(f"starting after {waited:.1f} s with {self.clock_pub.get_subscription_count()} /clock subscribers")
+        return self.started
+
     def on_tick(self) -> None:
+        if not self.ready():
+            return
         self.receive_commands()
         for _ in range(self.steps_due()):
             fresh = self.plant.state.time_s - self.command_time_s <= self.p["command_timeout_s"]

@@ -1,8 +1,10 @@
 """RunMonitor: an in-process node that watches a closed-loop run for scoring.
 
 It collects the measured track error (STE) and the simulator's true state
-(TSE, through the active line's geometry), and the latest sim time. Used by
-the demo and the end-to-end tests; not a GNC node.
+(TSE, through the active line's geometry), and the latest sim time. A line
+is scored `settle_s` after tracking on it starts; an invalid sample (stale
+GPS, say) is not scored, and only a gap longer than `max_gap_s` restarts the
+settling. Used by the demo and the end-to-end tests; not a GNC node.
 """
 
 from __future__ import annotations
@@ -40,7 +42,8 @@ class RunSamples:
 
 
 class RunMonitor(Node):
-    def __init__(self, lines: list[GeoLine], *, settle_s: float, context: Context | None = None) -> None:
+    def __init__(self, lines: list[GeoLine], *, settle_s: float, max_gap_s: float = 2.0,
+                 context: Context | None = None) -> None:
         super().__init__("run_monitor", context=context)
         self.lines = {line.line_id: line for line in lines}
         self.settle_s = settle_s
@@ -49,6 +52,8 @@ class RunMonitor(Node):
         self.active_line: int | None = None
         self.tracking_since_s: float | None = None
         self.seen_tracking = False
+        self.max_gap_s = max_gap_s  # a longer run of invalid samples restarts the settling
+        self.last_tracking_s = -float("inf")
         self.first_clock: tuple[float, float] | None = None  # (wall monotonic s, sim s) of the first /clock
         self.mission_done = False
         self.create_subscription(Clock, "/clock", self.on_clock, 10)
@@ -72,10 +77,14 @@ class RunMonitor(Node):
         self.mission_done |= self.seen_tracking and msg.phase == TrackError.PHASE_DONE
         self.samples.all_time_s.append(t)
         self.samples.all_cross_track_m.append(msg.cross_track_m if msg.valid else float("nan"))
-        if not tracking or msg.line_id != self.active_line:
-            self.tracking_since_s = t if tracking else None
-            self.active_line = msg.line_id if tracking else None
-        if tracking and self.scoring(t):
+        if not tracking:
+            if msg.phase != TrackError.PHASE_TRACKING or t - self.last_tracking_s > self.max_gap_s:
+                self.tracking_since_s = self.active_line = None
+            return
+        if msg.line_id != self.active_line or t - self.last_tracking_s > self.max_gap_s:
+            self.tracking_since_s, self.active_line = t, msg.line_id
+        self.last_tracking_s = t
+        if self.scoring(t):
             self.samples.time_s.append(t)
             self.samples.cross_track_m.append(msg.cross_track_m)
 
