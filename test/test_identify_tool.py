@@ -49,7 +49,8 @@ def header(t_s: float):
     return Header(stamp=Time(sec=sec, nanosec=nsec), frame_id="")
 
 
-def write_bag(path: Path, passes: list, *, jitter_s: float = 0.03, topics=("track", "command"), storage=StoragePlugin.MCAP):
+def write_bag(path: Path, passes: list, *, jitter_s: float = 0.03, topics=("track", "command"), storage=StoragePlugin.MCAP,
+              invalid: tuple[int, ...] = ()):
     rng = np.random.default_rng(0)
     with Writer(path, version=9, storage_plugin=storage) as writer:
         if "track" in topics:
@@ -61,7 +62,7 @@ def write_bag(path: Path, passes: list, *, jitter_s: float = 0.03, topics=("trac
             for k in range(run.time_s.size):
                 t = t0 + run.time_s[k] + rng.uniform(0, jitter_s)
                 msg = TrackError(
-                    header=header(t), line_id=line_id, valid=True, phase=0, turn_direction=0.0,
+                    header=header(t), line_id=line_id, valid=k not in invalid, phase=0, turn_direction=0.0,
                     cross_track_m=run.cross_track_m[k], azimuth_error_rad=run.azimuth_error_rad[k], along_track_m=0.0,
                     line_length_m=1000.0, speed_mps=run.speed_mps[k], rudder_angle_rad=run.rudder_angle_rad[k],
                     normalization=1, normalization_speed_mps=run.speed_mps[k], cross_track_normalized=0.0,
@@ -100,6 +101,14 @@ def test_passes_are_cut_and_resampled_onto_the_gnc_grid(bag, passes):
         # the resampled cross-track stays within what the pass saw
         assert np.max(np.abs(y)) <= np.max(np.abs(run.cross_track_m)) + 1e-9
         assert np.all(np.abs(psi) <= math.radians(60))
+
+
+def test_a_few_invalid_samples_do_not_split_a_pass_but_a_long_gap_does(passes, tmp_path):
+    path = tmp_path / "gappy"
+    write_bag(path, passes[:1], invalid=(200, 201, 202, *range(400, 420)))
+    records = read_passes([path], PassOptions(settle_s=5.0))
+    assert [r.meta["start_s"] < 100 for r in records] == [True, True]  # split at the 4 s gap only
+    assert records[0].n_samples == pytest.approx((400 - 25) * 1, abs=3)
 
 
 def test_identify_writes_the_model_report_and_plots(bag, tmp_path, capsys):

@@ -68,7 +68,9 @@ def atlantis_typestore(msg_dir: str | os.PathLike[str] | None = None) -> Typesto
 class PassOptions:
     """How passes are cut from a bag.
 
-    A pass starts `settle_s` into its line and once the boat is within
+    Unusable samples (invalid, turning, non-finite) for up to `max_gap_s` are
+    bridged by the resampling; a longer gap ends the pass. A pass starts
+    `settle_s` into its line and once the boat is within
     `capture_cross_track_m` of it (after a turn it may arrive far off); it
     ends where the azimuth error leaves +-`max_azimuth_error_rad`, beyond
     which the small-angle model of eq. (22) does not hold.
@@ -78,6 +80,7 @@ class PassOptions:
     gnc_period_s: float = 0.2
     settle_s: float = 5.0
     min_pass_s: float = 30.0
+    max_gap_s: float = 1.0
     capture_cross_track_m: float = 3.0
     max_azimuth_error_rad: float = math.radians(60.0)
 
@@ -155,8 +158,8 @@ def _passes(path: Path, errors: np.ndarray, commands: np.ndarray, options: PassO
     usable = (errors[:, 2] > 0) & (errors[:, 3] == _TRACKING) & np.all(np.isfinite(errors[:, 4:]), axis=1)
     usable &= np.abs(errors[:, 5]) <= options.max_azimuth_error_rad
     records = []
-    for first, last in _runs(errors, usable, period_ns):
-        rows = errors[first:last]
+    for first, last in _runs(errors, usable, options.max_gap_s * 1e9):
+        rows = errors[first:last][usable[first:last]]
         captured = np.flatnonzero(np.abs(rows[:, 4]) <= options.capture_cross_track_m)
         if captured.size == 0:
             continue
@@ -180,18 +183,19 @@ def _passes(path: Path, errors: np.ndarray, commands: np.ndarray, options: PassO
     return records
 
 
-def _runs(errors: np.ndarray, usable: np.ndarray, period_ns: float) -> Iterable[tuple[int, int]]:
-    """[first, last) index ranges of usable samples on one line without a gap of more than 2.5 periods."""
-    first = None
-    for k in range(len(errors)):
-        joined = (
-            first is not None and usable[k] and errors[k, 1] == errors[k - 1, 1]
-            and errors[k, 0] - errors[k - 1, 0] <= 2.5 * period_ns
-        )
-        if first is not None and not joined:
-            yield first, k
+def _runs(errors: np.ndarray, usable: np.ndarray, max_gap_ns: float) -> Iterable[tuple[int, int]]:
+    """[first, last) index ranges on one line whose usable samples are at most `max_gap_ns` apart.
+
+    A range may hold a few unusable samples (a stale fix, say); the resampling
+    interpolates across them, and a longer gap ends the pass.
+    """
+    first = previous = None
+    for k in np.flatnonzero(usable):
+        if previous is not None and (errors[k, 1] != errors[previous, 1] or errors[k, 0] - errors[previous, 0] > max_gap_ns):
+            yield first, previous + 1
             first = None
-        if first is None and usable[k]:
+        if first is None:
             first = k
-    if first is not None:
-        yield first, len(errors)
+        previous = k
+    if first is not None and previous is not None:
+        yield first, previous + 1
