@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from atlantis_gnc.core.bags import PassOptions, read_passes
+from atlantis_gnc.core.era import suggest_order
 from atlantis_gnc.core.errors import AtlantisGncError
 from atlantis_gnc.core.identification import PAPER_OBSERVER_ORDER, IdentificationResult, identify
 from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
@@ -63,7 +64,8 @@ def report(result: IdentificationResult, train: Sequence[IoRecord], held: Sequen
         f"passes: {len(train)} for identification ({sum(r.n_samples for r in train)} samples, "
         f"mean speeds {', '.join(f'{v:.2f}' for v in speeds)} m/s), {len(held)} held out",
         f"normalization: {m.normalization.name} (speed floor {m.speed_floor_mps:g} m/s); observer order p = {result.p}",
-        f"model order: {m.n_states}; observer gain from {m.provenance.get('observer_gain')}",
+        f"model order: {m.n_states} (the Hankel singular values suggest {suggest_order(result.realization.hankel_singular_values)}); "
+        f"observer gain from {m.provenance.get('observer_gain')}",
         "Hankel singular values: " + ", ".join(f"{v:.4g}" for v in result.hankel_singular_values[:10]),
         "poles |z|: " + ", ".join(f"{abs(z):.4f}" for z in m.poles()),
         "observer poles |z| (A + G C): " + ", ".join(f"{abs(z):.4f}" for z in m.observer_poles()),
