@@ -24,6 +24,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import can
@@ -41,7 +42,7 @@ from atlantis_can_bridge.core.monitor import STALE_CYCLES, BusMonitor, Level, Mo
 from atlantis_gnc.ros import COMMAND_QOS, SENSOR_QOS, ParameterSpec, declare_parameters, run_node, stamp_to_ns
 from atlantis_msgs.msg import ApparentWind, Heading, RudderAngle, RudderCommand, WaterSpeed, WingTail
 
-__all__ = ["CanBridgeNode", "main", "PARAMETERS", "GPS_FIX_STATUS"]
+__all__ = ["CanBridgeNode", "main", "PARAMETERS", "GPS_FIX_STATUS", "SENSOR_TOPICS"]
 
 PARAMETERS = (
     ParameterSpec("interface", "socketcan", "python-can interface: socketcan on the boat, virtual or udp_multicast in tests", read_only=True),
@@ -60,6 +61,28 @@ PARAMETERS = (
 GPS_FIX_STATUS = {0: NavSatStatus.STATUS_NO_FIX, 1: NavSatStatus.STATUS_FIX, 2: NavSatStatus.STATUS_GBAS_FIX,
                   3: NavSatStatus.STATUS_GBAS_FIX}
 """DBC GPS_Velocity.fix_status -> NavSatStatus.status."""
+
+
+
+@dataclass(frozen=True)
+class SensorTopic:
+    """A DBC message published as one message type: its topic, frame id and {field: signal}."""
+
+    topic: str
+    msg_type: Any
+    frame_id: str
+    fields: dict[str, str]
+
+
+SENSOR_TOPICS = {
+    "Heading": SensorTopic("/atlantis/heading", Heading, "base_link", {"yaw_rad": "yaw_rad", "yaw_rate_rad_s": "yaw_rate_rad_s"}),
+    "RudderAngle": SensorTopic("/atlantis/rudder/angle", RudderAngle, "rudder", {"angle_rad": "angle_rad"}),
+    "HullSpeed": SensorTopic("/atlantis/water_speed", WaterSpeed, "base_link", {"speed_mps": "speed_mps"}),
+    "ApparentWind": SensorTopic("/atlantis/wind/apparent", ApparentWind, "masthead",
+                                {"speed_mps": "speed_mps", "angle_rad": "angle_rad"}),
+    "WingTail": SensorTopic("/atlantis/wing/tail", WingTail, "wing", {"tail_angle_rad": "tail_angle_rad"}),
+}
+"""The sensor frames that map one to one onto our messages (GPS has its own handlers)."""
 
 _HEARTBEAT_PREFIX = "Heartbeat_"
 _SELF_MODULE = "GNC"
@@ -90,16 +113,10 @@ class CanBridgeNode(Node):
 
         self.fix_pub = self.create_publisher(NavSatFix, "/atlantis/gps/fix", SENSOR_QOS)
         self.velocity_pub = self.create_publisher(TwistStamped, "/atlantis/gps/velocity", SENSOR_QOS)
-        self.heading_pub = self.create_publisher(Heading, "/atlantis/heading", SENSOR_QOS)
-        self.rudder_pub = self.create_publisher(RudderAngle, "/atlantis/rudder/angle", SENSOR_QOS)
-        self.speed_pub = self.create_publisher(WaterSpeed, "/atlantis/water_speed", SENSOR_QOS)
-        self.wind_pub = self.create_publisher(ApparentWind, "/atlantis/wind/apparent", SENSOR_QOS)
-        self.tail_pub = self.create_publisher(WingTail, "/atlantis/wing/tail", SENSOR_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", COMMAND_QOS)
         self.handlers: dict[str, Callable[[DecodedFrame, Time], None]] = {
-            "GPS_Position": self.on_gps_position, "GPS_Velocity": self.on_gps_velocity, "Heading": self.on_heading,
-            "RudderAngle": self.on_rudder_angle, "HullSpeed": self.on_hull_speed, "ApparentWind": self.on_wind,
-            "WingTail": self.on_wing_tail,
+            "GPS_Position": self.on_gps_position, "GPS_Velocity": self.on_gps_velocity,
+            **{name: self.publisher_for(spec) for name, spec in SENSOR_TOPICS.items()},
         }
         self.create_subscription(RudderCommand, "/atlantis/rudder/command", self.on_command, COMMAND_QOS)
         self.create_timer(self.codec.cycle_time_s("RudderCommand"), self.on_command_watchdog)
@@ -251,30 +268,16 @@ class CanBridgeNode(Node):
         msg.twist.linear.x, msg.twist.linear.y = frame.signals["velocity_east_mps"], frame.signals["velocity_north_mps"]
         self.velocity_pub.publish(msg)
 
-    def on_heading(self, frame: DecodedFrame, stamp: Time) -> None:
-        msg = Heading(yaw_rad=frame.signals["yaw_rad"], yaw_rate_rad_s=frame.signals["yaw_rate_rad_s"])
-        msg.header.stamp, msg.header.frame_id = stamp.to_msg(), "base_link"
-        self.heading_pub.publish(msg)
+    def publisher_for(self, spec: SensorTopic) -> Callable[[DecodedFrame, Time], None]:
+        """Handler of a frame whose signals map one to one onto a message's fields."""
+        publisher = self.create_publisher(spec.msg_type, spec.topic, SENSOR_QOS)
 
-    def on_rudder_angle(self, frame: DecodedFrame, stamp: Time) -> None:
-        msg = RudderAngle(angle_rad=frame.signals["angle_rad"])
-        msg.header.stamp, msg.header.frame_id = stamp.to_msg(), "rudder"
-        self.rudder_pub.publish(msg)
+        def publish(frame: DecodedFrame, stamp: Time) -> None:
+            msg = spec.msg_type(**{field: frame.signals[signal] for field, signal in spec.fields.items()})
+            msg.header.stamp, msg.header.frame_id = stamp.to_msg(), spec.frame_id
+            publisher.publish(msg)
 
-    def on_hull_speed(self, frame: DecodedFrame, stamp: Time) -> None:
-        msg = WaterSpeed(speed_mps=frame.signals["speed_mps"])
-        msg.header.stamp, msg.header.frame_id = stamp.to_msg(), "base_link"
-        self.speed_pub.publish(msg)
-
-    def on_wind(self, frame: DecodedFrame, stamp: Time) -> None:
-        msg = ApparentWind(speed_mps=frame.signals["speed_mps"], angle_rad=frame.signals["angle_rad"])
-        msg.header.stamp, msg.header.frame_id = stamp.to_msg(), "masthead"
-        self.wind_pub.publish(msg)
-
-    def on_wing_tail(self, frame: DecodedFrame, stamp: Time) -> None:
-        msg = WingTail(tail_angle_rad=frame.signals["tail_angle_rad"])
-        msg.header.stamp, msg.header.frame_id = stamp.to_msg(), "wing"
-        self.tail_pub.publish(msg)
+        return publish
 
     # --- commands -> frames ------------------------------------------------
 
