@@ -189,9 +189,12 @@ def _runs(errors: np.ndarray, usable: np.ndarray, max_gap_ns: float) -> Iterable
     A range may hold a few unusable samples (a stale fix, say); the resampling
     interpolates across them, and a longer gap ends the pass.
     """
-    first = previous = None
-    for k in np.flatnonzero(usable):
-        if previous is not None and (errors[k, 1] != errors[previous, 1] or errors[k, 0] - errors[previous, 0] > max_gap_ns):
+    first: int | None = None
+    previous: int | None = None
+    for k in map(int, np.flatnonzero(usable)):
+        if first is not None and previous is not None and (
+            errors[k, 1] != errors[previous, 1] or errors[k, 0] - errors[previous, 0] > max_gap_ns
+        ):
             yield first, previous + 1
             first = None
         if first is None:
