@@ -52,7 +52,9 @@ PAPER = {
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "demo")
-    parser.add_argument("--speed-factor", type=float, default=10.0, help="sim seconds per wall second")
+    parser.add_argument("--speed-factor", type=float,
+                        help="sim seconds per wall second (default 10; 5 on the virtual bus, where the simulator and "
+                             "the bridge share one process and cannot keep 10x on two cores)")
     parser.add_argument("--order", type=int, default=4, help="model order (the paper's 4; 0: from the Hankel singular values)")
     parser.add_argument("--cross-track-max-m", type=float, default=0.3, help="Bryson y_max of the LQG design, m")
     parser.add_argument("--kinematic-cross-track-max-m", type=float, default=0.6,
@@ -70,6 +72,8 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(out)
     out.mkdir(parents=True)
     started = time.monotonic()
+    if args.speed_factor is None:
+        args.speed_factor = 5.0 if args.can_interface == "virtual" else 10.0
     channel = args.can_channel or (UDP_MULTICAST_GROUP if args.can_interface == "udp_multicast" else "atlantis")
     w = Workflow(out=out, params_dir=ROOT / "params", speed_factor=args.speed_factor,
                  domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")), can_interface=args.can_interface,

@@ -59,7 +59,7 @@ def test_without_a_shared_bus_plant_and_bridge_run_in_one_process_on_the_virtual
         model, cross_track_max=0.6 / 4.0, rudder_rate_max_rad_s=math.radians(25), kind=ControllerKind.KINEMATIC_LQR))
     run = run_sim(SimRun(
         lines=[straight_line(ORIGIN_DEG, length_m=400.0)], duration_s=80.0, controller_file=controller, settle_s=30.0,
-        sim={"speed_factor": 10.0, "initial_north_m": 2.0}, can_interface="virtual", can_channel="e2e",
+        sim={"speed_factor": 5.0, "initial_north_m": 2.0}, can_interface="virtual", can_channel="e2e",
         wall_timeout_s=90.0,
     ), params_dir=PARAMS, log_dir=tmp_path / "logs", domain_id=int(env["ROS_DOMAIN_ID"]))
     assert run.exit_codes == {"line_guidance": 0, "lqg_controller": 0, "sim_with_bridge": 0}
