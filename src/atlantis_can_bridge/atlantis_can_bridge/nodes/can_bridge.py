@@ -63,7 +63,6 @@ GPS_FIX_STATUS = {0: NavSatStatus.STATUS_NO_FIX, 1: NavSatStatus.STATUS_FIX, 2: 
 """DBC GPS_Velocity.fix_status -> NavSatStatus.status."""
 
 
-
 @dataclass(frozen=True)
 class SensorTopic:
     """A DBC message published as one message type: its topic, frame id and {field: signal}."""
