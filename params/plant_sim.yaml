@@ -14,6 +14,7 @@
     initial_yaw_deg: 0.0
     true_state_period_s: 0.1     # s (sim)
     start_after_clock_subscribers: 0  # wait for this many /clock subscribers (the sim-time nodes) before starting
+    start_after_truth_subscribers: 0  # and for this many true-state subscribers (a scorer)
     start_timeout_s: 20.0        # s (wall), start anyway after this
     command_timeout_s: 0.5       # s (sim), the rudder actuator holds without commands
     plant:                       # atlantis_sim.core.plant.PlantParameters: SI units, angles in radians

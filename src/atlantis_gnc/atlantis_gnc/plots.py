@@ -109,7 +109,7 @@ def cross_track_history(time_s: FloatArray, measured_m: FloatArray, true_time_s:
 
 
 def speed_sweep(speeds_mps: FloatArray, stds: Mapping[str, FloatArray], path: PathLike) -> Path:
-    """Section 3: cross-track standard deviation against speed per controller (inf: unstable)."""
+    """Section 3: cross-track standard deviation against speed per controller (x at the top: diverged)."""
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for label, values in stds.items():
         finite = np.where(np.isfinite(values), values, np.nan)
@@ -117,7 +117,7 @@ def speed_sweep(speeds_mps: FloatArray, stds: Mapping[str, FloatArray], path: Pa
         bad = ~np.isfinite(values)
         if bad.any():
             ax.plot(speeds_mps[bad], np.full(bad.sum(), np.nanmax(finite[np.isfinite(finite)], initial=1.0) * 2), "rx")
-    ax.set(xlabel="speed [m/s]", ylabel="cross-track std [m]", title="fixed-speed vs velocity-invariant (x: unstable)")
+    ax.set(xlabel="speed [m/s]", ylabel="cross-track std [m]", title="fixed-speed vs velocity-invariant controllers (section 3)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     return _save(fig, path)

@@ -141,7 +141,8 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
                                      {**sim_time, **run.pilot}))
             # every node above and the monitor run on sim time: the plant starts its clock once they listen
             listeners = len(graph.processes) + 1 + int(one_process)
-            plant = {**can, **origin, "start_after_clock_subscribers": listeners, **run.sim}
+            plant = {**can, **origin, "start_after_clock_subscribers": listeners, "start_after_truth_subscribers": 1,
+                     **run.sim}
             if one_process:
                 graph.start(NodeSpec("atlantis_sim", "sim_with_bridge",
                                      [params_dir / "plant_sim.yaml", params_dir / "can_bridge.yaml"], plant))

@@ -56,6 +56,7 @@ PARAMETERS = (
     ParameterSpec("initial_yaw_deg", 0.0, "start heading, ENU yaw, deg", -360.0, 360.0, read_only=True),
     ParameterSpec("true_state_period_s", 0.1, "true-state period, s (sim time)", 0.01, 1.0, read_only=True),
     ParameterSpec("start_after_clock_subscribers", 0, "wait for this many /clock subscribers before starting", 0, 100, read_only=True),
+    ParameterSpec("start_after_truth_subscribers", 0, "and for this many true-state subscribers (a scorer)", 0, 100, read_only=True),
     ParameterSpec("start_timeout_s", 20.0, "start anyway after this long waiting for them, s (wall)", 0.0, 600.0, read_only=True),
     ParameterSpec("command_timeout_s", 0.5, "without a rudder command frame for this long the actuator holds, s (sim)", 0.05, 10.0),
 )
@@ -145,7 +146,9 @@ class PlantSimNode(Node):
         if self.started:
             return True
         waited = time.monotonic() - self.created_s
-        if self.clock_pub.get_subscription_count() >= self.p["start_after_clock_subscribers"] or waited > self.p["start_timeout_s"]:
+        listening = (self.clock_pub.get_subscription_count() >= self.p["start_after_clock_subscribers"]
+                     and self.truth_pub.get_subscription_count() >= self.p["start_after_truth_subscribers"])
+        if listening or waited > self.p["start_timeout_s"]:
             self.started = True
             self.get_logger().info(f"starting after {waited:.1f} s with {self.clock_pub.get_subscription_count()} /clock subscribers")
         return self.started
