@@ -42,6 +42,8 @@ ORIGIN_DEG = (36.8, -121.8)
 RUN_TOPICS = ["/atlantis/track_error", "/atlantis/rudder/command", "/atlantis/gps/fix", "/atlantis/gps/velocity",
               "/atlantis/controller/state"]
 """What the demo records of each run (the 100 Hz raw sensors are left to the recorder's defaults)."""
+PASS_MARGIN_S = 60.0
+"""Sim time allowed per pass beyond length / speed (the turn, the capture); the run ends with the mission."""
 SCORE_KEYS = ("cross_track_mean_m", "cross_track_std_m", "true_cross_track_mean_m", "true_cross_track_std_m")
 
 
@@ -74,7 +76,7 @@ def identification_runs(w: Workflow, speeds_mps: Sequence[float], *, length_m: f
         bag = w.out / "bags" / f"identification_{i + 1}_{speed:.1f}mps"
         if bag.exists():
             raise GraphError(f"{bag} exists already; choose another --out or remove it")
-        duration = passes * (length_m / speed + 60.0)
+        duration = passes * (length_m / speed + PASS_MARGIN_S)
         w.say(f"identification run {i + 1}/{len(speeds_mps)}: {passes} passes of {length_m:.0f} m at {speed} m/s -> {bag.name}")
         run = run_sim(SimRun(
             lines=lines, duration_s=duration, driver=Driver.PILOT, record_bag=bag, settle_s=5.0,
@@ -94,7 +96,7 @@ def _require_clean_exit(run: ClosedLoopRun, label: str) -> None:
         raise GraphError(f"{label}: nodes exited with {bad}")
 
 
-def _tool(executable: str, args: Sequence[str], w: Workflow) -> str:
+def _tool(executable: str, args: Sequence[str]) -> str:
     cmd = [str(executable_path("atlantis_gnc", executable)), *args]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
@@ -110,7 +112,7 @@ def identify_model(w: Workflow, bags: Sequence[Path], *, order: int | None, obse
     if order is not None:
         args += ["--order", str(order)]
     w.say(f"identify: {len(bags)} bags, p = {observer_order}, order {order or 'from the Hankel singular values'}")
-    for line in _tool("identify", args, w).splitlines():
+    for line in _tool("identify", args).splitlines():
         w.say(f"  {line}")
     return model_file
 
@@ -120,7 +122,7 @@ def design(w: Workflow, model_file: Path, *, cross_track_max_m: float, design_sp
     controller_file = w.out / "controller.yaml"
     out = _tool("design", [str(model_file), "-o", str(controller_file), "--kind", "lqg", "--cross-track-max-m",
                            str(cross_track_max_m), "--design-speed-mps", str(design_speed_mps),
-                           "--family-dir", str(w.out / "design")], w)
+                           "--family-dir", str(w.out / "design")])
     for line in out.splitlines():
         w.say(f"  {line}")
     return controller_file
