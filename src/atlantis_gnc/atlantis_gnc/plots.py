@@ -21,7 +21,7 @@ from .core.statespace import StateSpaceModel  # noqa: E402
 from .core.validation import ValidationResult, physical_outputs  # noqa: E402
 
 __all__ = ["hankel_singular_values", "reconstruction", "pole_zero", "trajectory", "cross_track_history", "speed_sweep",
-           "cross_track_histogram", "wind_and_speed"]
+           "cross_track_histogram", "wind_and_speed", "time_series"]
 
 PathLike = str | os.PathLike[str]
 
@@ -96,16 +96,23 @@ def trajectory(east_m: FloatArray, north_m: FloatArray, lines_enu: Sequence[tupl
     return _save(fig, path)
 
 
-def cross_track_history(time_s: FloatArray, measured_m: FloatArray, true_time_s: FloatArray, true_m: FloatArray,
-                        path: PathLike, title: str) -> Path:
-    """Fig. 12/15: cross-track error over time, as the GPS saw it (STE) and as it was (TSE)."""
-    fig, ax = plt.subplots(figsize=(8, 3.5))
-    ax.plot(true_time_s, true_m, "C1", lw=0.8, label="true (TSE)")
-    ax.plot(time_s, measured_m, "C0", lw=0.8, label="measured (STE)")
-    ax.set(xlabel="time [s]", ylabel="cross-track [m]", title=title)
+def time_series(series: Sequence[tuple[FloatArray, FloatArray, str, str]], *, ylabel: str, title: str,
+                path: PathLike, height: float = 3.5) -> Path:
+    """Lines (time s, values, colour, label) against time in one plot."""
+    fig, ax = plt.subplots(figsize=(8, height))
+    for t, values, colour, label in series:
+        ax.plot(t, values, colour, lw=0.8, label=label)
+    ax.set(xlabel="time [s]", ylabel=ylabel, title=title)
     ax.grid(True, alpha=0.3)
     ax.legend()
     return _save(fig, path)
+
+
+def cross_track_history(time_s: FloatArray, measured_m: FloatArray, true_time_s: FloatArray, true_m: FloatArray,
+                        path: PathLike, title: str) -> Path:
+    """Fig. 12/15: cross-track error over time, as the GPS saw it (STE) and as it was (TSE)."""
+    return time_series([(true_time_s, true_m, "C1", "true (TSE)"), (time_s, measured_m, "C0", "measured (STE)")],
+                       ylabel="cross-track [m]", title=title, path=path)
 
 
 def speed_sweep(speeds_mps: FloatArray, stds: Mapping[str, FloatArray], path: PathLike) -> Path:
@@ -136,10 +143,5 @@ def cross_track_histogram(measured_m: FloatArray, true_m: FloatArray, path: Path
 
 def wind_and_speed(time_s: FloatArray, wind_mps: FloatArray, speed_mps: FloatArray, path: PathLike, title: str) -> Path:
     """The gusty true wind and the boat's speed through the water under the wing sail."""
-    fig, ax = plt.subplots(figsize=(8, 3))
-    ax.plot(time_s, wind_mps, "C2", lw=0.8, label="true wind")
-    ax.plot(time_s, speed_mps, "C0", lw=0.8, label="boat speed")
-    ax.set(xlabel="time [s]", ylabel="m/s", title=title)
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    return _save(fig, path)
+    return time_series([(time_s, wind_mps, "C2", "true wind"), (time_s, speed_mps, "C0", "boat speed")],
+                       ylabel="m/s", title=title, path=path, height=3.0)
