@@ -38,14 +38,15 @@ def test_kinematic_lqr_holds_the_line_through_the_can_bridge(env, tmp_path):
         model, cross_track_max=0.6 / 4.0, rudder_rate_max_rad_s=math.radians(25), kind=ControllerKind.KINEMATIC_LQR))
     run = run_sim(SimRun(
         lines=[straight_line(ORIGIN_DEG, length_m=600.0)], duration_s=120.0, controller_file=controller,
-        record_bag=tmp_path / "bag", settle_s=40.0, sim={"speed_factor": 10.0, "initial_north_m": 3.0, "plant.seed": 2},
-        wall_timeout_s=120.0,
+        record_bag=tmp_path / "bag", settle_s=40.0, sim={"speed_factor": 5.0, "initial_north_m": 3.0, "plant.seed": 2},
+        wall_timeout_s=150.0,
     ), params_dir=PARAMS, log_dir=tmp_path / "logs", domain_id=int(env["ROS_DOMAIN_ID"]))
     assert run.exit_codes == dict.fromkeys(NODES, 0)
     s = run.score
     assert s is not None and s.samples > 200 and s.true_samples > 400
-    # The kinematic LQR (y_max 0.6 m) against the lagging plant, at 10x through the multi-process loop: STE std
-    # measured 0.18-0.32 m (open loop drifts metres); with the 0.36 m GPS error TSE stays under 1 m.
+    # The kinematic LQR (y_max 0.6 m) against the lagging plant through the multi-process loop: at 10x its STE
+    # std measured 0.18-0.32 m and once 1.02 m (a limit cycle from the loop's latency), so this runs at 5x;
+    # open loop drifts metres. With the 0.36 m GPS error TSE stays under 1 m.
     assert abs(s.cross_track_mean_m) < 0.15 and s.cross_track_std_m < 0.5
     assert abs(s.true_cross_track_mean_m) < 1.0 and s.true_cross_track_std_m < 1.0
     assert run.samples.command_modes.count(0) > 200  # MODE_CONTROL commands went through the bridge to the rudder

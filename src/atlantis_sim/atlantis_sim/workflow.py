@@ -27,11 +27,19 @@ from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.core.guidance import GeoLine
 from atlantis_gnc.core.guidance import TrackError as TrackErrorRecord
 from atlantis_gnc.core.kinematic import discretize, kinematic_model, normalized_kinematic_model
-from atlantis_gnc.core.lqg import ControllerDesign, ControllerKind, LqgController, design_controller
+from atlantis_gnc.core.lqg import ControllerDesign, ControllerKind, LqgController, design_controller, measurement
 from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
 from atlantis_gnc.graph import GraphError, executable_path
 from atlantis_gnc.tools.design import normalized_cross_track_max
-from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, ClosedLoopRun, Driver, SimRun, back_and_forth, run_sim
+from atlantis_sim.closed_loop import (
+    UDP_MULTICAST_GROUP,
+    ClosedLoopRun,
+    Driver,
+    SimRun,
+    back_and_forth,
+    run_sim,
+    straight_line,
+)
 from atlantis_sim.core.offline import cross_track_std_m, run_offline
 from atlantis_sim.core.plant import CatamaranPlant, PlantParameters
 
@@ -200,7 +208,7 @@ def speed_comparison(w: Workflow, lqg: ControllerDesign, *, speeds_mps: Sequence
         f"kinematic LQR, velocity-invariant, y_max {paper_cross_track_max_m:g} m": (invariant(paper_cross_track_max_m), Normalization.EXACT),
         f"identified LQG, velocity-invariant, y_max {cross_track_max_m:g} m": (lqg, lqg.model.normalization),
     }
-    line = GeoLine(1, *ORIGIN_DEG, *LocalTangentPlane(*ORIGIN_DEG).to_geodetic(5000.0, 0.0)[:2])
+    line = straight_line(ORIGIN_DEG, length_m=5000.0)
     table: dict[str, list[float]] = {}
     for label, (controller, kind) in controllers.items():
         table[label] = []
@@ -220,10 +228,6 @@ def _law(design: ControllerDesign, kind: Normalization) -> Any:
     controller = LqgController(design)
 
     def law(e: TrackErrorRecord) -> float:
-        if kind is Normalization.NONE:
-            y = np.array([e.cross_track_m, e.azimuth_error_rad, e.rudder_angle_rad])
-        else:
-            y = np.array([e.cross_track_normalized, e.azimuth_error_normalized, e.rudder_angle_rad])
-        return controller.step(y).rudder_rate_rad_s
+        return controller.step(measurement(e, normalized=kind is not Normalization.NONE)).rudder_rate_rad_s
 
     return law

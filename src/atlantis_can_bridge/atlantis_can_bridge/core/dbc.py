@@ -54,6 +54,11 @@ class CanCodec:
         self.db = db
         self._by_id = {m.frame_id: m for m in self.db.messages}
         self._by_name = {m.name: m for m in self.db.messages}
+        self._ranges = {
+            (m.name, s.name): (-math.inf if s.minimum is None else float(s.minimum),
+                               math.inf if s.maximum is None else float(s.maximum))
+            for m in self.db.messages for s in m.signals
+        }
 
     @property
     def message_names(self) -> tuple[str, ...]:
@@ -72,8 +77,12 @@ class CanCodec:
         return cycle_ms / 1000.0 if cycle_ms else math.inf
 
     def signal_range(self, name: str, signal: str) -> tuple[float, float]:
-        s = self._message(name).get_signal_by_name(signal)
-        return (-math.inf if s.minimum is None else float(s.minimum), math.inf if s.maximum is None else float(s.maximum))
+        """(min, max) of a signal in physical units, from the DBC (+-inf where it gives none)."""
+        try:
+            return self._ranges[(name, signal)]
+        except KeyError:
+            self._message(name)  # UnknownFrameError for an unknown message
+            raise UnknownFrameError(f"message {name} has no signal {signal!r}") from None
 
     def saturate(self, name: str, values: Mapping[str, float]) -> dict[str, float]:
         """`values` clipped to each signal's DBC range, as a sensor saturates at the end of its scale."""

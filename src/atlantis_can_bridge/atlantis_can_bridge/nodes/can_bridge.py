@@ -198,26 +198,25 @@ class CanBridgeNode(Node):
             if msg is not None:
                 self.handle_frame(msg)
 
-    def frame_stamp(self, msg: can.Message) -> Time:
-        """The frame's time on this node's clock (its receive timestamp; on sim time, the sim time now)."""
-        now = self.get_clock().now()
+    def frame_stamp(self, msg: can.Message, now: Time) -> Time:
+        """The frame's time on this node's clock: its receive timestamp (system time, as ROS time is
+        off sim time); on sim time, the sim time now."""
         if self.use_sim_time or not msg.timestamp:
             return now
-        age_ns = max(0, round((time.time() - msg.timestamp) * 1e9))
-        return Time(nanoseconds=now.nanoseconds - age_ns, clock_type=now.clock_type)
+        return Time(nanoseconds=round(msg.timestamp * 1e9), clock_type=now.clock_type)
 
     def handle_frame(self, msg: can.Message) -> None:
         """Decode one frame and publish it; count and drop what is bad."""
+        now = self.get_clock().now()  # one clock read per frame: monitors and stamp
         with self.stats_lock:
-            frame = self.account(msg)
+            frame = self.account(msg, now.nanoseconds / 1e9)
         if frame is not None:
             handler = self.handlers.get(frame.name)
             if handler is not None:
-                handler(frame, self.frame_stamp(msg))
+                handler(frame, self.frame_stamp(msg, now))
 
-    def account(self, msg: can.Message) -> DecodedFrame | None:
+    def account(self, msg: can.Message, now_s: float) -> DecodedFrame | None:
         """Decode and count one frame; the sensor frame to publish, or None."""
-        now_s = self.now_s()
         monitor = self.bus_monitor
         monitor.frames += 1
         if msg.is_error_frame:

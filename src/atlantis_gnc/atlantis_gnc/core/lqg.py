@@ -13,11 +13,12 @@ kinematic LQR (eq. 22-25) for comparison: there x_hat is the measurement.
 from __future__ import annotations
 
 import enum
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -33,12 +34,39 @@ __all__ = [
     "LqgStepResult",
     "LqgController",
     "lqg_step",
+    "TrackErrorValues",
+    "measurement",
     "design_controller",
     "save_controller",
     "load_controller",
     "CONTROLLER_FILE_FORMAT",
     "CONTROLLER_FILE_VERSION",
 ]
+
+class TrackErrorValues(Protocol):
+    """What the controller reads of a track error (atlantis_msgs/TrackError or guidance.TrackError)."""
+
+    cross_track_m: float
+    azimuth_error_rad: float
+    rudder_angle_rad: float
+    cross_track_normalized: float
+    azimuth_error_normalized: float
+
+
+def measurement(error: TrackErrorValues, *, normalized: bool, cross_track_limit_m: float = math.inf) -> FloatArray:
+    """y = [Y, psi, delta] (3,) in the model's units: physical, or speed-normalized (eq. 26-28).
+
+    The cross-track is scaled down to `cross_track_limit_m` when it is larger, so a
+    far start, or the end of a turn, asks for an intercept rather than a saturated loop.
+    """
+    if normalized:
+        y = np.array([error.cross_track_normalized, error.azimuth_error_normalized, error.rudder_angle_rad])
+    else:
+        y = np.array([error.cross_track_m, error.azimuth_error_rad, error.rudder_angle_rad])
+    if abs(error.cross_track_m) > cross_track_limit_m:
+        y[0] *= cross_track_limit_m / abs(error.cross_track_m)
+    return y
+
 
 CONTROLLER_FILE_FORMAT = "atlantis_gnc/controller"
 CONTROLLER_FILE_VERSION = 1

@@ -21,7 +21,7 @@ from rclpy.node import Node
 
 from atlantis_gnc.core.errors import ModelFileError
 from atlantis_gnc.core.guidance import Phase
-from atlantis_gnc.core.lqg import LqgController, load_controller
+from atlantis_gnc.core.lqg import LqgController, load_controller, measurement
 from atlantis_gnc.core.turns import turn_rate_command
 from atlantis_gnc.ros import COMMAND_QOS, ParameterSpec, declare_parameters, run_node, stamp_to_ns
 from atlantis_msgs.msg import ControllerState, RudderCommand, TrackError
@@ -66,15 +66,7 @@ class LqgControllerNode(Node):
         )
 
     def measurement(self, msg: TrackError) -> np.ndarray:
-        """y = [Y, psi, delta] in the model's units, Y clipped at `cross_track_limit_m` (so a far start,
-        or the end of a turn, asks for an intercept rather than a saturated loop)."""
-        if self.expected_normalization == 0:
-            y = np.array([msg.cross_track_m, msg.azimuth_error_rad, msg.rudder_angle_rad])
-        else:
-            y = np.array([msg.cross_track_normalized, msg.azimuth_error_normalized, msg.rudder_angle_rad])
-        if abs(msg.cross_track_m) > self.cross_track_limit_m:
-            y[0] *= self.cross_track_limit_m / abs(msg.cross_track_m)
-        return y
+        return measurement(msg, normalized=self.expected_normalization != 0, cross_track_limit_m=self.cross_track_limit_m)
 
     def reason_to_hold(self, msg: TrackError, y: np.ndarray, now_ns: int) -> str | None:
         if not msg.valid:

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from atlantis_gnc.core.turns import turn_rate_command
+
 __all__ = ["PilotParameters", "IdentificationPilot"]
 
 
@@ -72,6 +74,6 @@ class IdentificationPilot:
     def turn_command(self, turn_direction: int, rudder_angle_rad: float) -> float:
         """Rudder-rate command during an open-loop turn: slew to the turn angle and hold it."""
         p = self.params
-        error = turn_direction * p.turn_rudder_angle_rad - rudder_angle_rad
         self.until_s = -math.inf
-        return float(np.clip(error / p.gnc_period_s, -p.rudder_rate_rad_s, p.rudder_rate_rad_s))
+        return turn_rate_command(rudder_angle_rad=rudder_angle_rad, target_rad=turn_direction * p.turn_rudder_angle_rad,
+                                 dt_s=p.gnc_period_s, limit_rad_s=p.rudder_rate_rad_s)

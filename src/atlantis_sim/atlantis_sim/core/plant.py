@@ -35,6 +35,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from atlantis_gnc.core.guidance import wrap_angle
+
 __all__ = ["Propulsion", "PlantParameters", "PlantState", "SensorReadings", "CatamaranPlant", "gauss_markov_phi"]
 
 
@@ -218,7 +220,7 @@ class CatamaranPlant:
         wx, wy = -s.wind_speed_mps * math.cos(p.wind_from_rad), -s.wind_speed_mps * math.sin(p.wind_from_rad)
         ve, vn = self.ground_velocity_enu_mps()
         ax, ay = wx - ve, wy - vn
-        return math.hypot(ax, ay), wrap(math.atan2(-ay, -ax) - s.yaw_rad)
+        return math.hypot(ax, ay), wrap_angle(math.atan2(-ay, -ax) - s.yaw_rad)
 
     def sensors(self) -> SensorReadings:
         p, s = self.params, self.state
@@ -230,16 +232,12 @@ class CatamaranPlant:
             gps_north_m=s.north_m + float(self.gps_error_m[1]) + p.gps_fast_noise_std_m * n[1],
             gps_velocity_east_mps=ve + p.gps_velocity_noise_std_mps * n[2],
             gps_velocity_north_mps=vn + p.gps_velocity_noise_std_mps * n[3],
-            heading_rad=wrap(s.yaw_rad + p.heading_noise_std_rad * n[4]),
+            heading_rad=wrap_angle(s.yaw_rad + p.heading_noise_std_rad * n[4]),
             yaw_rate_rad_s=s.yaw_rate_rad_s + p.yaw_rate_noise_std_rad_s * n[5],
             rudder_angle_rad=s.rudder_angle_rad + p.rudder_angle_noise_std_rad * n[6],
             water_speed_mps=max(0.0, s.water_speed_mps + p.hull_speed_noise_std_mps * n[7]),
             apparent_wind_speed_mps=max(0.0, wind_speed + p.wind_speed_noise_std_mps * n[8]),
-            apparent_wind_angle_rad=wrap(wind_angle + p.wind_angle_noise_std_rad * n[9]),
+            apparent_wind_angle_rad=wrap_angle(wind_angle + p.wind_angle_noise_std_rad * n[9]),
             wing_tail_angle_rad=math.copysign(p.wing_tail_trim_rad, wind_angle) if p.propulsion is Propulsion.WING_SAIL else 0.0,
         )
 
-
-def wrap(angle_rad: float) -> float:
-    """Angle in [-pi, pi)."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
