@@ -162,6 +162,17 @@ class LqgController:
         self.last = result
         return result
 
+    def predict(self, rudder_rate_rad_s: float) -> None:
+        """Advance the estimate one GNC period without a measurement: x_hat+ = A x_hat + B u.
+
+        `rudder_rate_rad_s` is the command that was actually sent for the
+        missing sample. The kinematic LQR has no estimator: nothing to do.
+        """
+        if self.design.kind is ControllerKind.KINEMATIC_LQR:
+            return
+        model = self.design.model
+        self.x_hat = model.a @ self.x_hat + model.b @ np.array([float(rudder_rate_rad_s)])
+
 
 def design_controller(
     model: StateSpaceModel,
