@@ -1,5 +1,5 @@
 # can_bridge: ROS parameters (ros2 run atlantis_can_bridge can_bridge --ros-args --params-file params/can_bridge.yaml)
-/**:
+/**/can_bridge:
   ros__parameters:
     interface: socketcan         # python-can interface; socketcan on the boat
     channel: can0
@@ -11,4 +11,5 @@
     reconnect_initial_s: 0.1     # s, first delay before reopening a lost bus (doubles per failure)
     reconnect_max_s: 5.0         # s
     receive_timeout_s: 0.05      # s, one bounded wait for a frame
+    stamp_source: auto           # receive_time, bus_time (BusTime frames) or auto: bus_time on sim time
     gps_position_std_m: 0.36     # m, reported in NavSatFix covariance

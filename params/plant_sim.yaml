@@ -1,9 +1,18 @@
 # plant_sim: ROS parameters of the simulated boat and its CAN modules
 # (ros2 run atlantis_sim plant_sim --ros-args --params-file params/plant_sim.yaml)
-/**:
+/**/plant_sim:
   ros__parameters:
-    speed_factor: 10.0           # sim seconds per wall second
-    wall_tick_s: 0.005           # s, wall-clock period of the integration timer
+    lockstep: true               # advance past a GNC step only once its command has reached the actuator
+    speed_factor: 1.0            # free-running only (lockstep: false): sim seconds per wall second
+    wall_tick_s: 0.001           # s (wall), period of the integration timer
+    gnc_period_s: 0.2            # s, the fix pacing rule of line_guidance (same values there)
+    pace_tolerance_s: 0.05       # s
+    command_latency_s: 0.02      # s (sim), a command acts this long after the fix it answers
+    lockstep_timeout_s: 2.0      # s (wall), then the step goes on without its command (counted, logged)
+    lockstep_wait_s: 0.002       # s (wall), one blocking wait for a frame inside a tick (0 in sim_with_bridge)
+    tick_budget_s: 0.02          # s (wall), integration per tick before returning to the executor
+    clock_period_s: 0.05         # s (sim), period of /clock (sim-time timers resolve to it; also sent at each GNC step)
+    diagnostics_period_s: 1.0    # s (sim)
     interface: virtual           # python-can interface of the simulated bus (udp_multicast across processes)
     channel: atlantis
     dbc_file: ""
@@ -16,7 +25,7 @@
     start_after_clock_subscribers: 0  # wait for this many /clock subscribers (the sim-time nodes) before starting
     start_after_truth_subscribers: 0  # and for this many true-state subscribers (a scorer)
     start_timeout_s: 20.0        # s (wall), start anyway after this
-    command_timeout_s: 0.5       # s (sim), the rudder actuator holds without commands
+    command_timeout_s: 0.5       # s (sim), the rudder actuator holds without a valid command (the DBC's contract)
     plant:                       # atlantis_sim.core.plant.PlantParameters: SI units, angles in radians
       lever_m: 3.62
       yaw_lag_s: 0.6

@@ -1,5 +1,5 @@
 # recorder: ROS parameters (ros2 run atlantis_gnc recorder --ros-args --params-file params/recorder.yaml -p output:=bags/pass1)
-/**:
+/**/recorder:
   ros__parameters:
     output: ""                   # bag directory to create; required
     storage: mcap                # mcap or sqlite3

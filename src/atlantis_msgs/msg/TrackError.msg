@@ -6,6 +6,7 @@ std_msgs/Header header          # stamp: time of the GPS fix the error came from
 
 uint32 line_id                  # id of the active line (Line.id)
 bool valid                      # false: no fix, stale or non-finite inputs; values below are not usable
+string invalid_reason           # why valid is false ("" when valid)
 
 uint8 PHASE_TRACKING = 0        # on a line: the controller regulates Y, psi
 uint8 PHASE_TURNING = 1         # open-loop feed-forward turn onto line_id

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
+import yaml
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
@@ -29,10 +30,12 @@ from atlantis_gnc.graph import GraphError, NodeSpec, node_graph
 from atlantis_sim.core.scoring import CrossTrackScore, score
 from atlantis_sim.nodes.run_monitor import RunMonitor, RunSamples
 
-__all__ = ["Driver", "SimRun", "ClosedLoopRun", "run_sim", "straight_line", "back_and_forth", "UDP_MULTICAST_GROUP"]
+__all__ = ["Driver", "SimRun", "ClosedLoopRun", "run_sim", "straight_line", "back_and_forth", "UDP_MULTICAST_GROUP", "SIM_OVERLAY"]
 
 UDP_MULTICAST_GROUP = "239.74.163.2"
-"""python-can's default IPv4 group; routed to loopback inside the private namespace."""
+"""python-can's default IPv4 group; routed to loopback inside the private namespace (as in params/sim.yaml)."""
+SIM_OVERLAY = "sim.yaml"
+"""The parameter file every simulated node gets after its own (use_sim_time, the simulated bus)."""
 
 
 class Driver(enum.Enum):
@@ -54,6 +57,7 @@ class SimRun:
     guidance: Mapping[str, object] = field(default_factory=dict)
     pilot: Mapping[str, object] = field(default_factory=dict)
     recorder: Mapping[str, object] = field(default_factory=dict)
+    controller: Mapping[str, object] = field(default_factory=dict)
     can_interface: str = "udp_multicast"
     can_channel: str = UDP_MULTICAST_GROUP
     wall_timeout_s: float = 300.0
@@ -102,6 +106,16 @@ def _flat(lines: Sequence[GeoLine]) -> list[float]:
                                           line.end_latitude_deg, line.end_longitude_deg)]
 
 
+def _recorded_topics(run: SimRun, params_dir: Path) -> set[str]:
+    """The topics the run's recorder subscribes to (its parameter, else the default of recorder.yaml)."""
+    if run.record_bag is None:
+        return set()
+    if "topics" in run.recorder:
+        return {str(t) for t in run.recorder["topics"]}  # type: ignore[attr-defined]
+    data = yaml.safe_load((params_dir / "recorder.yaml").read_text())
+    return {str(t) for t in data["/**/recorder"]["ros__parameters"]["topics"]}
+
+
 def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | None = None) -> ClosedLoopRun:
     """Start the graph, run until `duration_s` of sim time (or the mission's end), stop it, score it."""
     if run.can_interface == "udp_multicast" and os.environ.get("ATLANTIS_NETNS") != "private":
@@ -116,7 +130,7 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     can = {"interface": run.can_interface, "channel": run.can_channel}
     origin = {"origin_latitude_deg": run.lines[0].start_latitude_deg, "origin_longitude_deg": run.lines[0].start_longitude_deg}
-    sim_time = {"use_sim_time": True}
+    sim = params_dir / SIM_OVERLAY  # use_sim_time and the simulated bus, as a user starting the graph by hand gives it
     context = Context()
     rclpy.init(context=context, domain_id=int(env.get("ROS_DOMAIN_ID", "0")))
     started = time.monotonic()
@@ -126,30 +140,38 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
         executor.add_node(monitor)
         with node_graph(log_dir, env) as graph:
             if run.record_bag is not None:
-                graph.start(NodeSpec("atlantis_gnc", "recorder", [params_dir / "recorder.yaml"],
-                                     {"output": str(run.record_bag), **sim_time, **run.recorder}))
+                graph.start(NodeSpec("atlantis_gnc", "recorder", [params_dir / "recorder.yaml", sim],
+                                     {"output": str(run.record_bag), **run.recorder}))
             if not one_process:
-                graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [params_dir / "can_bridge.yaml"],
-                                     {**can, **sim_time}))
-            graph.start(NodeSpec("atlantis_gnc", "line_guidance", [params_dir / "line_guidance.yaml"],
-                                 {"lines": _flat(run.lines), **sim_time, **run.guidance}))
+                graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [params_dir / "can_bridge.yaml", sim], can))
+            graph.start(NodeSpec("atlantis_gnc", "line_guidance", [params_dir / "line_guidance.yaml", sim],
+                                 {"lines": _flat(run.lines), **run.guidance}))
             if run.driver is Driver.CONTROLLER:
-                graph.start(NodeSpec("atlantis_gnc", "lqg_controller", [params_dir / "lqg_controller.yaml"],
-                                     {"controller_file": str(run.controller_file), **sim_time}))
+                graph.start(NodeSpec("atlantis_gnc", "lqg_controller", [params_dir / "lqg_controller.yaml", sim],
+                                     {"controller_file": str(run.controller_file), **run.controller}))
             else:
-                graph.start(NodeSpec("atlantis_sim", "identification_pilot", [params_dir / "identification_pilot.yaml"],
-                                     {**sim_time, **run.pilot}))
+                graph.start(NodeSpec("atlantis_sim", "identification_pilot", [params_dir / "identification_pilot.yaml", sim],
+                                     dict(run.pilot)))
             # every node above and the monitor run on sim time: the plant starts its clock once they listen
             listeners = len(graph.processes) + 1 + int(one_process)
+            recorded = _recorded_topics(run, params_dir)
+            wired = {  # the GNC chain, the scorer and the recorder subscribed before the first fix is sent
+                "/atlantis/gps/fix": 1, "/atlantis/rudder/angle": 1, "/atlantis/heading": 1, "/atlantis/gps/velocity": 1,
+                "/atlantis/track_error": 2, "/atlantis/rudder/command": 2,
+            }
+            wired = {t: n + int(t in recorded) for t, n in wired.items()}
             plant = {**can, **origin, "start_after_clock_subscribers": listeners, "start_after_truth_subscribers": 1,
-                     **run.sim}
+                     "start_after_subscribers": [f"{t}={n}" for t, n in wired.items()], **run.sim}
             if one_process:
                 graph.start(NodeSpec("atlantis_sim", "sim_with_bridge",
-                                     [params_dir / "plant_sim.yaml", params_dir / "can_bridge.yaml"], plant))
+                                     [params_dir / "plant_sim.yaml", params_dir / "can_bridge.yaml", sim], plant))
             else:
-                graph.start(NodeSpec("atlantis_sim", "plant_sim", [params_dir / "plant_sim.yaml"], plant))
+                graph.start(NodeSpec("atlantis_sim", "plant_sim", [params_dir / "plant_sim.yaml", sim], plant))
             last_check = 0.0
-            while monitor.sim_time_s < run.duration_s and not (run.stop_when_done and monitor.mission_done):
+            # Run to the end (the duration, or the mission's end), then on until the monitor holds every track
+            # error and true state stamped up to it (each topic arrives in order): the score reads only those,
+            # so where the run was stopped in wall time does not change it.
+            while not monitor.complete_until(run.duration_s, stop_when_done=run.stop_when_done):
                 executor.spin_once(timeout_sec=0.05)
                 now = time.monotonic()
                 if now - last_check > 1.0:
@@ -160,14 +182,14 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
                         f"the run reached only {monitor.sim_time_s:.1f} s of {run.duration_s} s sim time in "
                         f"{run.wall_timeout_s} s wall time; node logs in {log_dir}"
                     )
-            sim_s = monitor.sim_time_s
+            sim_s = monitor.end_s(run.duration_s, stop_when_done=run.stop_when_done)
             steady = math.nan
             if monitor.first_clock is not None:
                 wall0, sim0 = monitor.first_clock
-                steady = (sim_s - sim0) / max(time.monotonic() - wall0, 1e-9)
+                steady = (monitor.sim_time_s - sim0) / max(time.monotonic() - wall0, 1e-9)
         exit_codes = graph.stop()
         wall_s = time.monotonic() - started
-        s = monitor.samples
+        s = monitor.samples_until(sim_s)
         result = score(s.cross_track_m, s.true_cross_track_m) if s.cross_track_m and s.true_cross_track_m else None
         return ClosedLoopRun(result, s, exit_codes, wall_s, sim_s, steady)
     finally:

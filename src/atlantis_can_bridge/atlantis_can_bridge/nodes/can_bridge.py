@@ -4,12 +4,18 @@ Publishes   /atlantis/gps/fix (sensor_msgs/NavSatFix), /atlantis/gps/velocity
             (geometry_msgs/TwistStamped, ENU), /atlantis/heading,
             /atlantis/rudder/angle, /atlantis/water_speed,
             /atlantis/wind/apparent, /atlantis/wing/tail (atlantis_msgs),
-            each stamped with its frame's time; /diagnostics
+            each stamped with its frame's time (`stamp_source`: the receive
+            time on the wall clock; on sim time the bus time of the frame, from
+            the simulator's BusTime frames, so stamps do not depend on the
+            machine's load); a NavSatFix is published once its epoch's
+            GPS_Velocity frame (which carries the fix status) has come, with
+            that status; /diagnostics
             (diagnostic_msgs/DiagnosticArray): per module frame rate, age of
             the last frame, decode errors, heartbeat; the bus state; the
             rudder command gate.
 Subscribes  /atlantis/rudder/command: checked, clamped and sent as the DBC's
-            RudderCommand frame; without a valid command for
+            RudderCommand frame (with its rolling counter, the stamp of the
+            measurement it answers and its CRC-8); without a valid command for
             `command_timeout_s` the bridge sends the safe command (hold).
 
 A receive thread reads the bus and publishes; the executor thread sends
@@ -39,7 +45,16 @@ from atlantis_can_bridge.core.command_gate import GateDecision, RudderCommandGat
 from atlantis_can_bridge.core.dbc import CanCodec, DecodedFrame
 from atlantis_can_bridge.core.errors import FrameLengthError, SignalRangeError, UnknownFrameError
 from atlantis_can_bridge.core.monitor import STALE_CYCLES, BusMonitor, Level, ModuleMonitor
-from atlantis_gnc.ros import COMMAND_QOS, SENSOR_QOS, ParameterSpec, declare_parameters, run_node, stamp_to_ns
+from atlantis_can_bridge.core.rudder_frame import RUDDER_COMMAND, rudder_command_frame
+from atlantis_gnc.ros import (
+    COMMAND_QOS,
+    SENSOR_QOS,
+    SENSOR_STREAM_QOS,
+    ParameterSpec,
+    declare_parameters,
+    run_node,
+    stamp_to_ns,
+)
 from atlantis_msgs.msg import ApparentWind, Heading, RudderAngle, RudderCommand, WaterSpeed, WingTail
 
 __all__ = ["CanBridgeNode", "main", "PARAMETERS", "GPS_FIX_STATUS", "SENSOR_TOPICS"]
@@ -55,6 +70,8 @@ PARAMETERS = (
     ParameterSpec("reconnect_initial_s", 0.1, "first delay before reopening a lost bus, s (doubles per failure)", 0.01, 10.0, read_only=True),
     ParameterSpec("reconnect_max_s", 5.0, "longest delay between attempts to reopen the bus, s", 0.1, 60.0, read_only=True),
     ParameterSpec("receive_timeout_s", 0.05, "bound on one wait for a frame (how fast the thread sees shutdown), s", 0.001, 1.0, read_only=True),
+    ParameterSpec("stamp_source", "auto", "frame stamps: receive_time, bus_time (the last BusTime frame) or auto "
+                  "(bus_time on sim time, else receive_time)", read_only=True),
     ParameterSpec("gps_position_std_m", 0.36, "GPS position standard deviation reported in NavSatFix covariance, m", 0.0, 100.0),
 )
 
@@ -65,12 +82,13 @@ GPS_FIX_STATUS = {0: NavSatStatus.STATUS_NO_FIX, 1: NavSatStatus.STATUS_FIX, 2: 
 
 @dataclass(frozen=True)
 class SensorTopic:
-    """A DBC message published as one message type: its topic, frame id and {field: signal}."""
+    """A DBC message published as one message type: its topic, frame id, {field: signal} and QoS."""
 
     topic: str
     msg_type: Any
     frame_id: str
     fields: dict[str, str]
+    steered_by: bool = True  # a GNC step uses it: reliable (SENSOR_STREAM_QOS), else best effort (SENSOR_QOS)
 
 
 SENSOR_TOPICS = {
@@ -78,13 +96,16 @@ SENSOR_TOPICS = {
     "RudderAngle": SensorTopic("/atlantis/rudder/angle", RudderAngle, "rudder", {"angle_rad": "angle_rad"}),
     "HullSpeed": SensorTopic("/atlantis/water_speed", WaterSpeed, "base_link", {"speed_mps": "speed_mps"}),
     "ApparentWind": SensorTopic("/atlantis/wind/apparent", ApparentWind, "masthead",
-                                {"speed_mps": "speed_mps", "angle_rad": "angle_rad"}),
-    "WingTail": SensorTopic("/atlantis/wing/tail", WingTail, "wing", {"tail_angle_rad": "tail_angle_rad"}),
+                                {"speed_mps": "speed_mps", "angle_rad": "angle_rad"}, steered_by=False),
+    "WingTail": SensorTopic("/atlantis/wing/tail", WingTail, "wing", {"tail_angle_rad": "tail_angle_rad"}, steered_by=False),
 }
 """The sensor frames that map one to one onto our messages (GPS has its own handlers)."""
 
 _HEARTBEAT_PREFIX = "Heartbeat_"
 _SELF_MODULE = "GNC"
+_BUS_TIME = "BusTime"
+_CLOCK_MODULE = "CLOCK"
+STAMP_SOURCES = ("auto", "receive_time", "bus_time")
 
 
 class CanBridgeNode(Node):
@@ -95,6 +116,14 @@ class CanBridgeNode(Node):
         self.codec = CanCodec(p["dbc_file"] or None)
         self.bus_config = BusConfig(p["interface"], p["channel"], p["bitrate"])
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        if p["stamp_source"] not in STAMP_SOURCES:
+            raise ValueError(f"parameter stamp_source must be one of {', '.join(STAMP_SOURCES)}; found {p['stamp_source']!r}")
+        self.bus_time_stamps = p["stamp_source"] == "bus_time" or (p["stamp_source"] == "auto" and self.use_sim_time)
+        self.bus_time_ns: int | None = None
+        self.bus_time_id = self.codec.frame_id(_BUS_TIME) if _BUS_TIME in self.codec.message_names else -1
+        self.frames_before_bus_time = 0
+        self.pending_fix: tuple[DecodedFrame, Time] | None = None
+        self.gps_epoch_ns = round(0.5 * self.codec.cycle_time_s("GPS_Position") * 1e9)  # same epoch: within half a cycle
         low, high = self.codec.signal_range("RudderCommand", "rudder_rate_rad_s")
         self.gate = RudderCommandGate(min(-low, high), p["command_timeout_s"], p["command_max_age_s"])
         self.lock = threading.Lock()  # the bus handle
@@ -104,21 +133,21 @@ class CanBridgeNode(Node):
         self.bus_monitor = BusMonitor()
         self.modules = self._module_monitors()
         self.sender_of = {self.codec.frame_id(name): self.codec.sender(name) for name in self.codec.message_names}
-        self.gps_fix_status = NavSatStatus.STATUS_NO_FIX
         self.command_counter = 0
         self.heartbeat_counter = 0
         self.sent_frames = 0
+        self.rejected_reported = 0
         self.send_failures = 0
 
-        self.fix_pub = self.create_publisher(NavSatFix, "/atlantis/gps/fix", SENSOR_QOS)
-        self.velocity_pub = self.create_publisher(TwistStamped, "/atlantis/gps/velocity", SENSOR_QOS)
+        self.fix_pub = self.create_publisher(NavSatFix, "/atlantis/gps/fix", SENSOR_STREAM_QOS)
+        self.velocity_pub = self.create_publisher(TwistStamped, "/atlantis/gps/velocity", SENSOR_STREAM_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", COMMAND_QOS)
         self.handlers: dict[str, Callable[[DecodedFrame, Time], None]] = {
             "GPS_Position": self.on_gps_position, "GPS_Velocity": self.on_gps_velocity,
             **{name: self.publisher_for(spec) for name, spec in SENSOR_TOPICS.items()},
         }
         self.create_subscription(RudderCommand, "/atlantis/rudder/command", self.on_command, COMMAND_QOS)
-        self.create_timer(self.codec.cycle_time_s("RudderCommand"), self.on_command_watchdog)
+        self.create_timer(self.codec.cycle_time_s(RUDDER_COMMAND), self.on_command_watchdog)
         self.create_timer(self.codec.cycle_time_s(f"{_HEARTBEAT_PREFIX}{_SELF_MODULE}"), self.on_heartbeat)
         self.create_timer(p["diagnostics_period_s"], self.on_diagnostics)
 
@@ -133,21 +162,32 @@ class CanBridgeNode(Node):
         fastest: dict[str, float] = {}
         for name in self.codec.message_names:
             sender, cycle = self.codec.sender(name), self.codec.cycle_time_s(name)
-            if sender == _SELF_MODULE:
+            if sender == _SELF_MODULE or (sender == _CLOCK_MODULE and not self.bus_time_stamps):
                 continue
             rate[sender] = rate.get(sender, 0.0) + (1.0 / cycle if math.isfinite(cycle) else 0.0)
             if not name.startswith(_HEARTBEAT_PREFIX):
                 fastest[sender] = min(fastest.get(sender, math.inf), cycle)
         self.data_modules = set(fastest)
         return {
-            name: ModuleMonitor(name, rate[name], STALE_CYCLES * fastest.get(name, self.codec.cycle_time_s(f"{_HEARTBEAT_PREFIX}{name}")))
+            name: ModuleMonitor(name, rate[name], STALE_CYCLES * fastest[name] if name in fastest
+                                else STALE_CYCLES * self.codec.cycle_time_s(f"{_HEARTBEAT_PREFIX}{name}"))
             for name in sorted(rate)
         }
 
     # --- the bus -----------------------------------------------------------
 
     def now_s(self) -> float:
+        """The bridge's time: the bus time when frames are stamped with it (the simulator's clock, exact in
+        lockstep), else this node's clock."""
+        if self.bus_time_stamps and self.bus_time_ns is not None:
+            return self.bus_time_ns / 1e9
         return self.get_clock().now().nanoseconds / 1e9
+
+    def clock_started(self) -> bool:
+        """False before the first bus time (bus-time stamps) or the first /clock (other sim-time runs)."""
+        if self.bus_time_stamps:
+            return self.bus_time_ns is not None
+        return not self.use_sim_time or self.get_clock().now().nanoseconds > 0
 
     def ensure_bus(self) -> can.BusABC | None:
         with self.lock:
@@ -198,22 +238,39 @@ class CanBridgeNode(Node):
             if msg is not None:
                 self.handle_frame(msg)
 
-    def frame_stamp(self, msg: can.Message, now: Time) -> Time:
-        """The frame's time on this node's clock: its receive timestamp (system time, as ROS time is
-        off sim time); on sim time, the sim time now."""
-        if self.use_sim_time or not msg.timestamp:
+    def frame_stamp(self, msg: can.Message, now: Time) -> Time | None:
+        """The frame's time on this node's clock: the bus time of the last BusTime frame (None before the
+        first), or the frame's receive timestamp (system time, as ROS time is off sim time)."""
+        if self.bus_time_stamps:
+            if self.bus_time_ns is None:
+                return None
+            return Time(nanoseconds=self.bus_time_ns, clock_type=now.clock_type)
+        if not msg.timestamp:
             return now
         return Time(nanoseconds=round(msg.timestamp * 1e9), clock_type=now.clock_type)
 
     def handle_frame(self, msg: can.Message) -> None:
         """Decode one frame and publish it; count and drop what is bad."""
         now = self.get_clock().now()  # one clock read per frame: monitors and stamp
+        if self.bus_time_stamps and msg.arbitration_id == self.bus_time_id and not msg.is_error_frame:
+            self.take_bus_time(msg)
+        stamp = self.frame_stamp(msg, now)
+        if stamp is None:
+            self.frames_before_bus_time += 1
+            return
         with self.stats_lock:
-            frame = self.account(msg, now.nanoseconds / 1e9)
+            frame = self.account(msg, stamp.nanoseconds / 1e9)
         if frame is not None:
             handler = self.handlers.get(frame.name)
             if handler is not None:
-                handler(frame, self.frame_stamp(msg, now))
+                handler(frame, stamp)
+
+    def take_bus_time(self, msg: can.Message) -> None:
+        try:
+            time_ms = self.codec.decode(msg.arbitration_id, bytes(msg.data)).signals["time_ms"]
+        except (FrameLengthError, SignalRangeError):
+            return  # counted as the CLOCK module's decode error by account()
+        self.bus_time_ns = int(time_ms) * 1_000_000
 
     def account(self, msg: can.Message, now_s: float) -> DecodedFrame | None:
         """Decode and count one frame; the sensor frame to publish, or None."""
@@ -244,14 +301,20 @@ class CanBridgeNode(Node):
             module.heartbeat(int(frame.signals["counter"]), now_s, data_module=module.name in self.data_modules)
             return None
         module.frame(now_s)
-        return frame
+        return None if frame.name == _BUS_TIME else frame
 
     # --- frames -> topics --------------------------------------------------
 
     def on_gps_position(self, frame: DecodedFrame, stamp: Time) -> None:
+        """Hold the position until its epoch's GPS_Velocity frame brings the fix status."""
+        if self.pending_fix is not None:
+            self.publish_fix(*self.pending_fix, NavSatStatus.STATUS_NO_FIX)  # its velocity frame never came
+        self.pending_fix = (frame, stamp)
+
+    def publish_fix(self, frame: DecodedFrame, stamp: Time, status: int) -> None:
         fix = NavSatFix()
         fix.header.stamp, fix.header.frame_id = stamp.to_msg(), "gps"
-        fix.status.status, fix.status.service = self.gps_fix_status, NavSatStatus.SERVICE_GPS
+        fix.status.status, fix.status.service = status, NavSatStatus.SERVICE_GPS
         fix.latitude, fix.longitude = frame.signals["latitude_deg"], frame.signals["longitude_deg"]
         fix.altitude = math.nan
         var = self.p["gps_position_std_m"] ** 2
@@ -260,7 +323,12 @@ class CanBridgeNode(Node):
         self.fix_pub.publish(fix)
 
     def on_gps_velocity(self, frame: DecodedFrame, stamp: Time) -> None:
-        self.gps_fix_status = GPS_FIX_STATUS.get(int(frame.signals["fix_status"]), NavSatStatus.STATUS_NO_FIX)
+        if self.pending_fix is not None:
+            position, position_stamp = self.pending_fix
+            self.pending_fix = None
+            same_epoch = abs(stamp.nanoseconds - position_stamp.nanoseconds) <= self.gps_epoch_ns
+            status = GPS_FIX_STATUS.get(int(frame.signals["fix_status"]), NavSatStatus.STATUS_NO_FIX)
+            self.publish_fix(position, position_stamp, status if same_epoch else NavSatStatus.STATUS_NO_FIX)
         msg = TwistStamped()
         msg.header.stamp, msg.header.frame_id = stamp.to_msg(), "enu"
         msg.twist.linear.x, msg.twist.linear.y = frame.signals["velocity_east_mps"], frame.signals["velocity_north_mps"]
@@ -268,7 +336,7 @@ class CanBridgeNode(Node):
 
     def publisher_for(self, spec: SensorTopic) -> Callable[[DecodedFrame, Time], None]:
         """Handler of a frame whose signals map one to one onto a message's fields."""
-        publisher = self.create_publisher(spec.msg_type, spec.topic, SENSOR_QOS)
+        publisher = self.create_publisher(spec.msg_type, spec.topic, SENSOR_STREAM_QOS if spec.steered_by else SENSOR_QOS)
 
         def publish(frame: DecodedFrame, stamp: Time) -> None:
             msg = spec.msg_type(**{field: frame.signals[signal] for field, signal in spec.fields.items()})
@@ -280,10 +348,10 @@ class CanBridgeNode(Node):
     # --- commands -> frames ------------------------------------------------
 
     def on_command(self, msg: RudderCommand) -> None:
-        now_s = self.now_s()
-        if now_s == 0.0:
-            self.gate.rejected["clock_not_started"] += 1  # sim time before the first /clock
+        if not self.clock_started():
+            self.gate.rejected["clock_not_started"] += 1
             return
+        now_s = self.now_s()
         decision = self.gate.command(msg.rudder_rate_rad_s, msg.mode, stamp_to_ns(msg.header.stamp) / 1e9, now_s)
         if decision is None:
             self.get_logger().warning(
@@ -291,26 +359,31 @@ class CanBridgeNode(Node):
                 throttle_duration_sec=1.0,
             )
             return
-        self.send_command(decision)
+        self.send_command(decision, stamp_to_ns(msg.header.stamp))
 
     def on_command_watchdog(self) -> None:
+        if not self.clock_started():
+            return
         now_s = self.now_s()
         if self.gate.expired(now_s):
             decision = self.gate.safe(now_s)
             self.get_logger().warning(f"sending the safe command (hold): {decision.reason}", throttle_duration_sec=5.0)
-            self.send_command(decision)
+            self.send_command(decision, round(now_s * 1e9))
 
-    def send_command(self, decision: GateDecision) -> None:
+    def send_command(self, decision: GateDecision, measurement_stamp_ns: int) -> None:
         self.command_counter = (self.command_counter + 1) % 256
-        self.send("RudderCommand", {"rudder_rate_rad_s": decision.rudder_rate_rad_s, "mode": int(decision.mode),
-                                    "counter": self.command_counter})
+        self.send_frame(RUDDER_COMMAND, *rudder_command_frame(
+            self.codec, rudder_rate_rad_s=decision.rudder_rate_rad_s, mode=int(decision.mode),
+            counter=self.command_counter, measurement_stamp_ns=measurement_stamp_ns))
 
     def on_heartbeat(self) -> None:
         self.heartbeat_counter = (self.heartbeat_counter + 1) % 256
         self.send(f"{_HEARTBEAT_PREFIX}{_SELF_MODULE}", {"counter": self.heartbeat_counter, "status": 0})
 
     def send(self, name: str, values: dict[str, float]) -> None:
-        frame_id, data = self.codec.encode(name, values)
+        self.send_frame(name, *self.codec.encode(name, values))
+
+    def send_frame(self, name: str, frame_id: int, data: bytes) -> None:
         bus = self.ensure_bus()
         if bus is None:
             self.send_failures += 1
@@ -344,10 +417,14 @@ class CanBridgeNode(Node):
             self.bus_config.describe(), state=b.state, frames=b.frames, unknown_ids=b.unknown_ids,
             error_frames=b.error_frames, bus_errors=b.bus_errors, reconnects=b.reconnects,
             sent_frames=self.sent_frames, send_failures=self.send_failures,
+            stamps="bus_time" if self.bus_time_stamps else "receive_time",
+            frames_before_bus_time=self.frames_before_bus_time,
         ))
         g = self.gate
         safe = g.last is not None and g.last.safe
-        level = Level.WARN if safe or g.rejected else Level.OK
+        rejected = sum(g.rejected.values())
+        level = Level.WARN if safe or rejected > self.rejected_reported else Level.OK
+        self.rejected_reported = rejected
         message = f"SAFE COMMAND (hold): {g.last.reason}" if (safe and g.last) else "commands flowing"
         array.status.append(_status(
             "can_bridge: rudder command", level, message, "can:RUDDER_ACTUATOR",
@@ -357,7 +434,8 @@ class CanBridgeNode(Node):
         self.diagnostics_pub.publish(array)
 
     def on_shutdown(self) -> None:
-        self.send_command(self.gate.safe(self.now_s()))
+        now_s = self.now_s()
+        self.send_command(self.gate.safe(now_s), round(now_s * 1e9))
 
     def destroy_node(self) -> None:
         self.stopping.set()

@@ -12,6 +12,7 @@ refused by `identify`.
 from __future__ import annotations
 
 import importlib
+import struct
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,8 @@ PARAMETERS = (
     ParameterSpec("topics", IDENTIFICATION_TOPICS, "topics to record", read_only=True),
     ParameterSpec("discovery_period_s", 0.5, "how often to look for the types of topics not yet seen, s (wall)", 0.05, 10.0, read_only=True),
     ParameterSpec("queue_depth", 1000, "subscription queue depth", 1, 100000, read_only=True),
+    ParameterSpec("record_from_s", 0.0, "messages whose header stamp is earlier are not written (counted), s; "
+                  "e.g. the start-up of a simulation, so that every run's bag begins at the same sample", 0.0, 1e10, read_only=True),
 )
 
 _STORAGE = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
@@ -63,6 +66,8 @@ class RecorderNode(Node):
         self.counts: dict[str, int] = {}
         self.depth = p["queue_depth"]
         self.closed = False
+        self.record_from_ns = round(p["record_from_s"] * 1e9)
+        self.skipped = 0
         self.create_timer(p["discovery_period_s"], self.discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {sorted(self.pending)} to {self.path} ({p['storage']})")
         self.discover()
@@ -89,13 +94,17 @@ class RecorderNode(Node):
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
                              reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
             self.counts[topic] = 0
-            self.create_subscription(msg_class, topic, self._writer_for(topic, connection), qos, raw=True)
+            has_header = bool(getattr(msg_class, "__slots__", ())) and msg_class.__slots__[0] == "_header"
+            self.create_subscription(msg_class, topic, self._writer_for(topic, connection, has_header), qos, raw=True)
             self.pending.discard(topic)
             self.get_logger().info(f"recording {topic} [{msgtype}]")
 
-    def _writer_for(self, topic: str, connection: Any) -> Any:
+    def _writer_for(self, topic: str, connection: Any, has_header: bool) -> Any:
         def write(data: bytes) -> None:
             if self.closed:
+                return
+            if self.record_from_ns and has_header and header_stamp_ns(data) < self.record_from_ns:
+                self.skipped += 1
                 return
             self.writer.write(connection, self.get_clock().now().nanoseconds, data)
             self.counts[topic] += 1
@@ -113,6 +122,12 @@ class RecorderNode(Node):
     def destroy_node(self) -> None:
         self.close()
         super().destroy_node()
+
+
+def header_stamp_ns(cdr: bytes) -> int:
+    """The std_msgs/Header stamp of a serialized message whose first field is its header (CDR, either byte order)."""
+    sec, nanosec = struct.unpack_from("<iI" if cdr[1] == 1 else ">iI", cdr, 4)
+    return int(sec) * 1_000_000_000 + int(nanosec)
 
 
 def main(args: list[str] | None = None) -> int:

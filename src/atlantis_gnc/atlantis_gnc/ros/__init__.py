@@ -4,7 +4,7 @@ Only this subpackage and the node modules import rclpy; the cores never do.
 """
 
 from .params import ParameterSpec, declare_parameters
-from .qos import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from .qos import COMMAND_QOS, LATCHED_QOS, LOSSLESS_QOS, SENSOR_QOS, SENSOR_STREAM_QOS
 from .spin import run_node, run_nodes
 from .stamps import ns_to_stamp, stamp_to_ns
 
@@ -14,6 +14,8 @@ __all__ = [
     "COMMAND_QOS",
     "LATCHED_QOS",
     "SENSOR_QOS",
+    "SENSOR_STREAM_QOS",
+    "LOSSLESS_QOS",
     "run_node",
     "run_nodes",
     "stamp_to_ns",

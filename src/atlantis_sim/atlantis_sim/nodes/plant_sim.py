@@ -1,18 +1,27 @@
 """plant_sim: the simulated boat and its CAN modules, on sim time, for tests and demos.
 
-CAN bus    sends each sensor module's frames through the DBC at their cycle
-           times (GPS, heading, rudder angle sensor, hull speed, anemometer,
-           wing tail) and each module's 1 Hz heartbeat with its rolling
-           counter; takes RudderCommand frames for the rudder actuator
-           (without one for `command_timeout_s` the actuator holds).
+CAN bus    sends each module's frames through the DBC at their cycle times
+           (BusTime first in each 10 ms step, then GPS, heading, rudder angle
+           sensor, hull speed, anemometer, wing tail) and each module's 1 Hz
+           heartbeat with its rolling counter; plays the rudder actuator
+           (atlantis_sim.core.actuator: the DBC's contract, checksum and
+           counter checked, a modelled latency, hold after its timeout).
 Publishes  /clock (rosgraph_msgs/Clock): every other node runs on sim time;
-           /atlantis/sim/true_state (scoring only: no GNC node subscribes).
+           /atlantis/sim/true_state (scoring only: no GNC node subscribes);
+           /diagnostics: the lockstep and the actuator's counts.
 
-Integrates at 100 Hz, `speed_factor` times faster than the wall clock (it
-catches up after a late tick, at most four ticks' worth at once; when the
-machine cannot keep up, sim time simply runs slower); its timer is on the
-steady clock (it is the clock source). Every level of the
-plant (atlantis_sim.core.plant.PlantParameters) is a parameter `plant.<name>`.
+Lockstep (the default, `lockstep: true`): sim time advances as fast as the
+machine allows, but never past the moment a GNC step's command must act:
+after each fix that paces a GNC step (atlantis_gnc.core.pacing, the rule
+line_guidance applies) the plant integrates on until ``fix time +
+command_latency_s`` and then waits until the RudderCommand frame that answers
+that fix (its `stamp_ms`) has reached the actuator, which applies it at
+exactly that time. So the run is the same whatever the machine's load (as in
+ArduPilot/PX4 SITL and Gazebo's lockstep). A command that has not come after
+`lockstep_timeout_s` of wall time is given up on, counted and logged.
+Free-running (`lockstep: false`): `speed_factor` times the wall clock, for
+runs against the wall clock (speed_factor 1). Every level of the plant
+(atlantis_sim.core.plant.PlantParameters) is a parameter `plant.<name>`.
 """
 
 from __future__ import annotations
@@ -20,32 +29,47 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections import deque
 from typing import Any
 
 import can
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Header
 
 from atlantis_can_bridge.core.bus import BusConfig
-from atlantis_can_bridge.core.command_gate import CommandMode
 from atlantis_can_bridge.core.dbc import CanCodec
-from atlantis_can_bridge.core.errors import CanBridgeError
+from atlantis_can_bridge.core.rudder_frame import RUDDER_COMMAND, CommandCheck, RudderCommandReceiver, stamp_ms
 from atlantis_gnc.core.geodesy import LocalTangentPlane
-from atlantis_gnc.ros import COMMAND_QOS, ParameterSpec, declare_parameters, ns_to_stamp, run_node
+from atlantis_gnc.core.pacing import FixPacer
+from atlantis_gnc.ros import LOSSLESS_QOS, ParameterSpec, declare_parameters, ns_to_stamp, run_node
 from atlantis_msgs.msg import TrueState
+from atlantis_sim.core.actuator import RudderActuator
 from atlantis_sim.core.plant import CatamaranPlant, PlantParameters, PlantState, Propulsion, SensorReadings
 
 __all__ = ["PlantSimNode", "main", "PARAMETERS", "SIM_MODULES"]
 
-SIM_MODULES = ("GPS", "HEADING", "RUDDER_SENSOR", "RUDDER_ACTUATOR", "HULL_SPEED", "ANEMOMETER", "WING")
-"""The boat's modules the simulator plays (every one but the GNC computer)."""
+SIM_MODULES = ("CLOCK", "GPS", "HEADING", "RUDDER_SENSOR", "RUDDER_ACTUATOR", "HULL_SPEED", "ANEMOMETER", "WING")
+"""The boat's modules the simulator plays (every one but the GNC computer), and the bus time master."""
+BUS_TIME = "BusTime"
+_START_RESEND_S = 0.25
+GPS_FIX = "GPS_Position"
 
 PARAMETERS = (
-    ParameterSpec("speed_factor", 10.0, "sim seconds per wall second", 0.1, 100.0, read_only=True),
-    ParameterSpec("wall_tick_s", 0.005, "wall-clock period of the integration timer, s", 0.001, 0.1, read_only=True),
+    ParameterSpec("lockstep", True, "advance past a GNC step only once its command has reached the actuator", read_only=True),
+    ParameterSpec("speed_factor", 1.0, "free-running only (lockstep false): sim seconds per wall second", 0.1, 100.0, read_only=True),
+    ParameterSpec("wall_tick_s", 0.001, "wall-clock period of the integration timer, s", 0.0005, 0.1, read_only=True),
+    ParameterSpec("gnc_period_s", 0.2, "GNC period, s: a fix at least this (less pace_tolerance_s) after the last pacing fix paces a step (as line_guidance)", 0.01, 2.0, read_only=True),
+    ParameterSpec("pace_tolerance_s", 0.05, "tolerance of the pacing rule, s (as line_guidance)", 0.0, 1.0, read_only=True),
+    ParameterSpec("command_latency_s", 0.02, "a command acts this long after the fix it answers (lockstep) or after it reached the actuator, s (sim)", 0.0, 0.2, read_only=True),
+    ParameterSpec("lockstep_timeout_s", 2.0, "wall time to wait for a GNC step's command before going on without it (counted), s", 0.05, 60.0, read_only=True),
+    ParameterSpec("lockstep_wait_s", 0.002, "longest blocking wait for a frame inside one tick, s (wall); 0 when other nodes share this process", 0.0, 0.1, read_only=True),
+    ParameterSpec("tick_budget_s", 0.02, "wall time one tick may integrate before it returns to the executor, s", 0.001, 1.0, read_only=True),
+    ParameterSpec("clock_period_s", 0.05, "period of /clock, s (sim); sim-time timers of the other nodes resolve to it", 0.01, 1.0, read_only=True),
+    ParameterSpec("diagnostics_period_s", 1.0, "period of the simulator's /diagnostics, s (sim)", 0.1, 60.0, read_only=True),
     ParameterSpec("interface", "virtual", "python-can interface of the simulated bus", read_only=True),
     ParameterSpec("channel", "atlantis", "python-can channel of the simulated bus", read_only=True),
     ParameterSpec("dbc_file", "", "CAN database; empty for the one shipped in atlantis_can_bridge", read_only=True),
@@ -57,9 +81,18 @@ PARAMETERS = (
     ParameterSpec("true_state_period_s", 0.1, "true-state period, s (sim time)", 0.01, 1.0, read_only=True),
     ParameterSpec("start_after_clock_subscribers", 0, "wait for this many /clock subscribers before starting", 0, 100, read_only=True),
     ParameterSpec("start_after_truth_subscribers", 0, "and for this many true-state subscribers (a scorer)", 0, 100, read_only=True),
+    ParameterSpec("start_after_subscribers", [""], "and for these subscriptions to be in the graph: 'topic=count' "
+                  "each (the GNC chain wired before the first fix); [''] for none", read_only=True),
     ParameterSpec("start_timeout_s", 20.0, "start anyway after this long waiting for them, s (wall)", 0.0, 600.0, read_only=True),
-    ParameterSpec("command_timeout_s", 0.5, "without a rudder command frame for this long the actuator holds, s (sim)", 0.05, 10.0),
+    ParameterSpec("command_timeout_s", 0.5, "without a valid rudder command frame for this long the actuator holds, s (sim)", 0.05, 10.0, read_only=True),
 )
+
+
+def _topic_count(item: str) -> tuple[str, int]:
+    topic, _, count = item.partition("=")
+    if not topic or not count.isdigit():
+        raise ValueError(f"parameter start_after_subscribers takes 'topic=count' items; found {item!r}")
+    return topic, int(count)
 
 
 def plant_parameter_specs() -> tuple[ParameterSpec, ...]:
@@ -71,6 +104,17 @@ def plant_parameter_specs() -> tuple[ParameterSpec, ...]:
             default = default.value
         specs.append(ParameterSpec(f"plant.{f.name}", default, f"plant level {f.name} (SI units, radians)", read_only=True))
     return tuple(specs)
+
+
+@dataclasses.dataclass
+class LockstepStats:
+    """What the lockstep did: GNC steps waited for, wall time spent waiting, commands given up on."""
+
+    gnc_steps: int = 0
+    timeouts: int = 0
+    unmatched_commands: int = 0
+    wait_total_s: float = 0.0
+    wait_max_s: float = 0.0
 
 
 class PlantSimNode(Node):
@@ -93,53 +137,81 @@ class PlantSimNode(Node):
         )
         self.codec = CanCodec(p["dbc_file"] or None)
         self.bus = BusConfig(p["interface"], p["channel"]).open()
-        self.command_id = self.codec.frame_id("RudderCommand")
-        self.schedule = {
-            name: [0.0, self.codec.cycle_time_s(name)]
-            for name in self.codec.message_names if self.codec.sender(name) in SIM_MODULES
-        }
+        self.command_id = self.codec.frame_id(RUDDER_COMMAND)
+        self.receiver = RudderCommandReceiver(self.codec)
+        self.actuator = RudderActuator(p["command_latency_s"], p["command_timeout_s"])
+        self.pacer = FixPacer(p["gnc_period_s"], p["pace_tolerance_s"])
+        names = [n for n in self.codec.message_names if self.codec.sender(n) in SIM_MODULES]
+        names.sort(key=lambda n: n != BUS_TIME)  # the time of a step goes first, then its frames
+        self.schedule = {name: [0.0, self.codec.cycle_time_s(name)] for name in names}
         self.heartbeat_counters = dict.fromkeys(SIM_MODULES, 0)
         self.gps_counter = 0
+        self.lockstep = bool(p["lockstep"])
+        self.stats = LockstepStats()
+        self.awaiting: deque[tuple[float, int]] = deque()  # (fix time s, its stamp_ms) of steps not yet answered
+        self.blocked_since: float | None = None
         self.steps_per_tick = max(1, round(p["speed_factor"] * p["wall_tick_s"] / params.step_s))
         self.wall_start: tuple[float, float] | None = None
         self.created_s = time.monotonic()
+        self.wired = [_topic_count(item) for item in p["start_after_subscribers"] if item]
         self.started = False
-        self.command_rad_s = 0.0
-        self.command_time_s = -math.inf
-        self.bad_command_frames = 0
+        self.start_frames: list[tuple[int, bytes]] = []
+        self.handshake_since: float | None = None
+        self.last_resend = 0.0
         self.next_truth_s = 0.0
+        self.next_clock_s = 0.0
+        self.next_diagnostics_s = 0.0
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
-        self.truth_pub = self.create_publisher(TrueState, "/atlantis/sim/true_state", COMMAND_QOS)
+        self.truth_pub = self.create_publisher(TrueState, "/atlantis/sim/true_state", LOSSLESS_QOS)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", LOSSLESS_QOS)
         self.create_timer(p["wall_tick_s"], self.on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(
-            f"{params.propulsion.value}, seed {params.seed}, on CAN {p['interface']}:{p['channel']}, {p['speed_factor']:g}x"
-        )
+        pace = "lockstep" if self.lockstep else f"free-running at {p['speed_factor']:g}x"
+        self.get_logger().info(f"{params.propulsion.value}, seed {params.seed}, on CAN {p['interface']}:{p['channel']}, {pace}")
 
-    def receive_commands(self) -> None:
-        """Drain the bus: the rudder actuator takes the latest valid RudderCommand frame."""
-        while True:
+    @property
+    def time_s(self) -> float:
+        return self.plant.state.time_s
+
+    # --- the rudder actuator ----------------------------------------------
+
+    def handle_frame(self, msg: can.Message) -> None:
+        """One frame from the bus: a RudderCommand is checked and given to the actuator; the rest is not ours."""
+        if msg.arbitration_id != self.command_id or msg.is_error_frame or msg.is_remote_frame:
+            return
+        verdict, signals = self.receiver.check(msg.arbitration_id, bytes(msg.data))
+        if verdict is not CommandCheck.VALID:
+            return
+        received_s = self.time_s
+        if self.lockstep:
+            answered = next((fix for fix in self.awaiting if fix[1] == int(signals["stamp_ms"])), None)
+            if answered is not None:
+                self.awaiting.remove(answered)
+                received_s = answered[0]
+                self.end_wait()
+            else:
+                self.stats.unmatched_commands += 1
+        self.actuator.command(signals["rudder_rate_rad_s"], int(signals["mode"]), received_s=received_s)
+
+    def drain(self, timeout_s: float = 0.0) -> None:
+        msg = self.bus.recv(timeout=timeout_s)
+        while msg is not None:
+            self.handle_frame(msg)
             msg = self.bus.recv(timeout=0.0)
-            if msg is None:
-                return
-            if msg.arbitration_id != self.command_id or msg.is_error_frame:
-                continue
-            try:
-                signals = self.codec.decode(msg.arbitration_id, bytes(msg.data)).signals
-            except CanBridgeError:
-                self.bad_command_frames += 1
-                continue
-            hold = int(signals["mode"]) == CommandMode.HOLD
-            self.command_rad_s = 0.0 if hold else signals["rudder_rate_rad_s"]
-            self.command_time_s = self.plant.state.time_s
 
-    def steps_due(self) -> int:
-        """Steps that keep sim time at `speed_factor` x the wall time since the first tick (at most 4 ticks' worth)."""
-        now = time.monotonic()
-        if self.wall_start is None:
-            self.wall_start = (now, self.plant.state.time_s)
-        wall0, sim0 = self.wall_start
-        behind_s = sim0 + self.p["speed_factor"] * (now - wall0) - self.plant.state.time_s
-        return max(0, min(4 * self.steps_per_tick, math.floor(behind_s / self.plant.params.step_s + 1e-9)))
+    def blocking_fix(self) -> tuple[float, int] | None:
+        """The oldest unanswered GNC step whose command must act before the next integration step."""
+        if self.awaiting and self.awaiting[0][0] + self.p["command_latency_s"] <= self.time_s + 1e-9:
+            return self.awaiting[0]
+        return None
+
+    def end_wait(self) -> None:
+        if self.blocked_since is not None:
+            waited = time.monotonic() - self.blocked_since
+            self.stats.wait_total_s += waited
+            self.stats.wait_max_s = max(self.stats.wait_max_s, waited)
+            self.blocked_since = None
+
+    # --- stepping ---------------------------------------------------------
 
     def ready(self) -> bool:
         """True once the nodes that run on sim time are listening (or the wait timed out)."""
@@ -147,44 +219,141 @@ class PlantSimNode(Node):
             return True
         waited = time.monotonic() - self.created_s
         listening = (self.clock_pub.get_subscription_count() >= self.p["start_after_clock_subscribers"]
-                     and self.truth_pub.get_subscription_count() >= self.p["start_after_truth_subscribers"])
+                     and self.truth_pub.get_subscription_count() >= self.p["start_after_truth_subscribers"]
+                     and all(self.count_subscribers(topic) >= count for topic, count in self.wired))
         if listening or waited > self.p["start_timeout_s"]:
             self.started = True
             self.get_logger().info(f"starting after {waited:.1f} s with {self.clock_pub.get_subscription_count()} /clock subscribers")
+            heartbeats = {self.codec.frame_id(n) for n in self.schedule if n.startswith("Heartbeat_")}
+            self.start_frames = [f for f in self.send_due(self.time_s) if f[0] not in heartbeats]
+            self.handshake_since = time.monotonic() if self.lockstep else None
+            self.last_resend = time.monotonic()
+            self.publish_clock()
         return self.started
 
     def on_tick(self) -> None:
         if not self.ready():
             return
-        self.receive_commands()
-        for _ in range(self.steps_due()):
-            fresh = self.plant.state.time_s - self.command_time_s <= self.p["command_timeout_s"]
-            state = self.plant.step(self.command_rad_s if fresh else 0.0)
-            self.send_due(state.time_s)
-            if state.time_s + 1e-9 >= self.next_truth_s:
-                self.next_truth_s += self.p["true_state_period_s"]
-                self.truth_pub.publish(self.true_state(state, ns_to_stamp(round(state.time_s * 1e9))))
-        clock = ClockMsg()
-        clock.clock = ns_to_stamp(round(self.plant.state.time_s * 1e9))
-        self.clock_pub.publish(clock)
+        if self.lockstep:
+            self.run_lockstep()
+        else:
+            self.drain()
+            for _ in range(self.steps_due()):
+                self.advance()
+            self.publish_clock()
 
-    def send_due(self, t: float) -> None:
-        due = [name for name, (next_s, _) in self.schedule.items() if t + 1e-9 >= next_s]
-        if not due:
+    def handshake(self) -> bool:
+        """True while the first step's command has not come: the start frames are sent again, the same bytes.
+
+        DDS matches endpoints one pair at a time; a fix sent before the bridge has
+        matched line_guidance would be lost, so the first fix is repeated (every
+        0.25 s of wall time, up to `start_timeout_s`) until its command shows the
+        whole chain is wired. The repeats carry the same stamps: the guidance
+        and the controller refuse them as not newer, so the run is unchanged.
+        """
+        if self.handshake_since is None:
+            return False
+        self.drain(self.p["lockstep_wait_s"])
+        if not self.awaiting or self.awaiting[0][0] > 0.0 + 1e-9:
+            self.get_logger().info(f"chain wired: first command after {time.monotonic() - self.handshake_since:.2f} s")
+            self.handshake_since = None
+            return False
+        now = time.monotonic()
+        if now - self.handshake_since > self.p["start_timeout_s"]:
+            self.get_logger().error("no command for the first fix: starting without it")
+            self.handshake_since = None
+            return False
+        if now - self.last_resend >= _START_RESEND_S:
+            self.last_resend = now
+            for frame_id, data in self.start_frames:
+                self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+        return True
+
+    def run_lockstep(self) -> None:
+        """Integrate until blocked on a GNC step's command or out of this tick's wall budget."""
+        if self.handshake():
             return
+        budget_end = time.monotonic() + self.p["tick_budget_s"]
+        self.drain()
+        while time.monotonic() < budget_end:
+            fix = self.blocking_fix()
+            if fix is None:
+                self.advance()
+                continue
+            if self.blocked_since is None:
+                self.blocked_since = time.monotonic()
+                self.publish_clock()
+            self.drain(self.p["lockstep_wait_s"])
+            if self.blocking_fix() is not fix:
+                continue
+            if time.monotonic() - self.blocked_since > self.p["lockstep_timeout_s"]:
+                self.awaiting.popleft()
+                self.stats.timeouts += 1
+                self.end_wait()
+                self.get_logger().warning(
+                    f"lockstep: no command for the fix at {fix[0]:.2f} s after {self.p['lockstep_timeout_s']} s "
+                    f"(wall); going on without it ({self.stats.timeouts} so far)")
+                continue
+            if self.p["lockstep_wait_s"] == 0.0:
+                return  # let the nodes sharing this executor (sim_with_bridge) run
+
+    def steps_due(self) -> int:
+        """Free-running: steps that keep sim time at `speed_factor` x the wall time since the first tick (at most 4 ticks' worth)."""
+        now = time.monotonic()
+        if self.wall_start is None:
+            self.wall_start = (now, self.time_s)
+        wall0, sim0 = self.wall_start
+        behind_s = sim0 + self.p["speed_factor"] * (now - wall0) - self.time_s
+        return max(0, min(4 * self.steps_per_tick, math.floor(behind_s / self.plant.params.step_s + 1e-9)))
+
+    def advance(self) -> None:
+        """One integration step, then the frames, true state, /clock and diagnostics due at its end."""
+        state = self.plant.step(self.actuator.rate_at(self.time_s))
+        t = state.time_s
+        self.send_due(t)
+        if t + 1e-9 >= self.next_truth_s:
+            self.next_truth_s += self.p["true_state_period_s"]
+            self.truth_pub.publish(self.true_state(state, ns_to_stamp(round(t * 1e9))))
+        if self.lockstep and t + 1e-9 >= self.next_clock_s:
+            self.publish_clock()
+        if t + 1e-9 >= self.next_diagnostics_s:
+            self.next_diagnostics_s += self.p["diagnostics_period_s"]
+            self.publish_diagnostics()
+
+    def publish_clock(self) -> None:
+        clock = ClockMsg()
+        clock.clock = ns_to_stamp(round(self.time_s * 1e9))
+        self.clock_pub.publish(clock)
+        while self.next_clock_s <= self.time_s + 1e-9:
+            self.next_clock_s += self.p["clock_period_s"]
+
+    def send_due(self, t: float) -> list[tuple[int, bytes]]:
+        """Send the frames due at `t` (BusTime first); returns them."""
+        due = [name for name, (next_s, _) in self.schedule.items() if t + 1e-9 >= next_s]
+        sent: list[tuple[int, bytes]] = []
+        if not due:
+            return sent
         s = self.plant.sensors()
+        t_ns = round(t * 1e9)
         for name in due:
             entry = self.schedule[name]
             entry[0] += entry[1]
-            frame_id, data = self.codec.encode(name, self.codec.saturate(name, self.frame_values(name, s)))
+            frame_id, data = self.codec.encode(name, self.codec.saturate(name, self.frame_values(name, s, t_ns)))
             self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+            sent.append((frame_id, data))
+            if name == GPS_FIX and self.lockstep and self.pacer.paces(t_ns):
+                self.awaiting.append((t, stamp_ms(t_ns)))
+                self.stats.gnc_steps += 1
+        return sent
 
-    def frame_values(self, name: str, s: SensorReadings) -> dict[str, float]:
+    def frame_values(self, name: str, s: SensorReadings, t_ns: int) -> dict[str, float]:
+        if name == BUS_TIME:
+            return {"time_ms": t_ns // 1_000_000}
         if name.startswith("Heartbeat_"):
             module = name.removeprefix("Heartbeat_")
             self.heartbeat_counters[module] = (self.heartbeat_counters[module] + 1) % 256
             return {"counter": self.heartbeat_counters[module], "status": 0}
-        if name == "GPS_Position":
+        if name == GPS_FIX:
             lat, lon, _ = self.plane.to_geodetic(s.gps_east_m, s.gps_north_m)
             return {"latitude_deg": lat, "longitude_deg": lon}
         if name == "GPS_Velocity":
@@ -212,6 +381,28 @@ class PlantSimNode(Node):
             speed_over_ground_mps=math.hypot(ve, vn), water_speed_mps=s.water_speed_mps, sway_mps=s.sway_mps,
             rudder_angle_rad=s.rudder_angle_rad, rudder_rate_rad_s=s.rudder_rate_rad_s, wind_speed_mps=s.wind_speed_mps,
         )
+
+    def publish_diagnostics(self) -> None:
+        st, r = self.stats, self.receiver
+        values = {
+            "lockstep": self.lockstep, "sim_time_s": f"{self.time_s:.2f}", "gnc_steps": st.gnc_steps,
+            "timeouts": st.timeouts, "unmatched_commands": st.unmatched_commands,
+            "wait_mean_ms": f"{1e3 * st.wait_total_s / max(st.gnc_steps, 1):.3f}", "wait_max_ms": f"{1e3 * st.wait_max_s:.3f}",
+            "commands_accepted": r.accepted, "refused_checksum": r.refused_checksum,
+            "refused_repeated_counter": r.refused_repeated, "refused_undecodable": r.refused_undecodable,
+            "counter_jumps": r.counter_jumps, "actuator_timeouts": self.actuator.timeouts,
+        }
+        level = 1 if st.timeouts or r.refused_checksum or r.refused_repeated or r.refused_undecodable else 0
+        status = DiagnosticStatus(name="plant_sim: lockstep", level=bytes([level]), hardware_id="sim",
+                                  message="ok" if level == 0 else "commands missed or refused")
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        array = DiagnosticArray()
+        array.header.stamp = ns_to_stamp(round(self.time_s * 1e9))
+        array.status = [status]
+        self.diagnostics_pub.publish(array)
+
+    def on_shutdown(self) -> None:
+        self.publish_diagnostics()
 
     def destroy_node(self) -> None:
         self.bus.shutdown()

@@ -1,44 +1,87 @@
 """RunMonitor: an in-process node that watches a closed-loop run for scoring.
 
-It collects the measured track error (STE) and the simulator's true state
-(TSE, through the active line's geometry), and the latest sim time. A line
-is scored `settle_s` after tracking on it starts; an invalid sample (stale
-GPS, say) is not scored, and only a gap longer than `max_gap_s` restarts the
-settling. Used by the demo and the end-to-end tests; not a GNC node.
+It keeps every track error (STE), every true state of the simulator (TSE),
+every command and controller state, the /diagnostics of the bridge and the
+simulator, and the latest sim time. Scoring is done after the run, from the
+stamps alone (atlantis_sim.core.scoring): a line is scored `settle_s` after
+tracking on it starts; an invalid sample is not scored, and only a gap
+longer than `max_gap_s` restarts the settling. Nothing depends on the order
+in which messages of different topics arrived, so a lockstep run scores the
+same on a busy machine. Used by the demo and the end-to-end tests; not a GNC
+node.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from atlantis_gnc.core.guidance import GeoLine
-from atlantis_gnc.ros import COMMAND_QOS, stamp_to_ns
+from atlantis_gnc.ros import COMMAND_QOS, LOSSLESS_QOS, stamp_to_ns
 from atlantis_msgs.msg import ControllerState, RudderCommand, TrackError, TrueState
+from atlantis_sim.core.scoring import ScoringWindow, TrackSample, TruthSample, in_windows, scoring_windows
 
-__all__ = ["RunMonitor", "RunSamples"]
+__all__ = ["RunMonitor", "RunSamples", "DiagnosticEvent"]
+
+TRACKING = TrackError.PHASE_TRACKING
+
+
+@dataclass(frozen=True)
+class DiagnosticEvent:
+    """One status of a /diagnostics array: its stamp (s), name, level and values."""
+
+    time_s: float
+    name: str
+    level: int
+    message: str
+    values: dict[str, str]
 
 
 @dataclass
 class RunSamples:
+    """What a run is scored and plotted from (every list in stamp order)."""
+
     time_s: list[float] = field(default_factory=list)
+    cross_track_m: list[float] = field(default_factory=list)
     all_time_s: list[float] = field(default_factory=list)
     all_cross_track_m: list[float] = field(default_factory=list)
-    cross_track_m: list[float] = field(default_factory=list)
     true_time_s: list[float] = field(default_factory=list)
     true_cross_track_m: list[float] = field(default_factory=list)
-    true_east_m: list[float] = field(default_factory=list)
     true_all_time_s: list[float] = field(default_factory=list)
+    true_east_m: list[float] = field(default_factory=list)
+    true_north_m: list[float] = field(default_factory=list)
     true_speed_mps: list[float] = field(default_factory=list)
     true_wind_mps: list[float] = field(default_factory=list)
-    true_north_m: list[float] = field(default_factory=list)
     commands_rad_s: list[float] = field(default_factory=list)
     command_modes: list[int] = field(default_factory=list)
+    command_time_s: list[float] = field(default_factory=list)
     controller_status: list[int] = field(default_factory=list)
+    windows: list[ScoringWindow] = field(default_factory=list)
+    diagnostics: list[DiagnosticEvent] = field(default_factory=list)
+
+    def tracking_diagnostics(self, min_level: int = 1) -> list[DiagnosticEvent]:
+        """The bridge's and the simulator's statuses at `min_level` or worse stamped inside a scored window."""
+        return [d for d in self.diagnostics if d.level >= min_level and in_windows(d.time_s, self.windows, 0.0)]
+
+    def safe_holds_while_tracking(self) -> int:
+        """Safe commands the bridge sent during the scored windows (from its cumulative `safe_sent`)."""
+        held = 0
+        for w in self.windows:
+            counts = [int(d.values.get("safe_sent", "0")) for d in self.diagnostics
+                      if d.name == "can_bridge: rudder command" and w.start_s <= d.time_s <= w.end_s]
+            if len(counts) >= 2:
+                held += counts[-1] - counts[0]
+        return held
+
+    def lockstep_timeouts(self) -> int:
+        counts = [int(d.values.get("timeouts", "0")) for d in self.diagnostics if d.name == "plant_sim: lockstep"]
+        return max(counts, default=0)
 
 
 class RunMonitor(Node):
@@ -47,65 +90,98 @@ class RunMonitor(Node):
         super().__init__("run_monitor", context=context)
         self.lines = {line.line_id: line for line in lines}
         self.settle_s = settle_s
-        self.samples = RunSamples()
+        self.max_gap_s = max_gap_s
         self.sim_time_s = 0.0
-        self.active_line: int | None = None
-        self.tracking_since_s: float | None = None
-        self.seen_tracking = False
-        self.max_gap_s = max_gap_s  # a longer run of invalid samples restarts the settling
-        self.last_tracking_s = -float("inf")
         self.first_clock: tuple[float, float] | None = None  # (wall monotonic s, sim s) of the first /clock
+        self.seen_tracking = False
         self.mission_done = False
+        self.done_s: float | None = None  # stamp of the first track error saying the mission is done
+        self.track: list[TrackSample] = []
+        self.truth: list[TruthSample] = []
+        self.commands: list[tuple[float, int, float]] = []
+        self.states: list[tuple[float, int]] = []
+        self.diagnostics: list[DiagnosticEvent] = []
         self.create_subscription(Clock, "/clock", self.on_clock, 10)
         self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, COMMAND_QOS)
-        self.create_subscription(TrueState, "/atlantis/sim/true_state", self.on_true_state, COMMAND_QOS)
+        self.create_subscription(TrueState, "/atlantis/sim/true_state", self.on_true_state, LOSSLESS_QOS)
         self.create_subscription(RudderCommand, "/atlantis/rudder/command", self.on_command, COMMAND_QOS)
         self.create_subscription(ControllerState, "/atlantis/controller/state", self.on_state, COMMAND_QOS)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, LOSSLESS_QOS)
 
     def on_clock(self, msg: Clock) -> None:
         self.sim_time_s = stamp_to_ns(msg.clock) / 1e9
         if self.first_clock is None:
             self.first_clock = (time.monotonic(), self.sim_time_s)
 
-    def scoring(self, t: float) -> bool:
-        return self.tracking_since_s is not None and t - self.tracking_since_s >= self.settle_s
-
     def on_track_error(self, msg: TrackError) -> None:
         t = stamp_to_ns(msg.header.stamp) / 1e9
-        tracking = msg.valid and msg.phase == TrackError.PHASE_TRACKING
-        self.seen_tracking |= tracking
-        self.mission_done |= self.seen_tracking and msg.phase == TrackError.PHASE_DONE
-        self.samples.all_time_s.append(t)
-        self.samples.all_cross_track_m.append(msg.cross_track_m if msg.valid else float("nan"))
-        if not tracking:
-            if msg.phase != TrackError.PHASE_TRACKING or t - self.last_tracking_s > self.max_gap_s:
-                self.tracking_since_s = self.active_line = None
-            return
-        if msg.line_id != self.active_line or t - self.last_tracking_s > self.max_gap_s:
-            self.tracking_since_s, self.active_line = t, msg.line_id
-        self.last_tracking_s = t
-        if self.scoring(t):
-            self.samples.time_s.append(t)
-            self.samples.cross_track_m.append(msg.cross_track_m)
+        self.track.append(TrackSample(t, bool(msg.valid), int(msg.phase), int(msg.line_id), float(msg.cross_track_m)))
+        self.seen_tracking |= bool(msg.valid) and msg.phase == TRACKING
+        if self.seen_tracking and msg.phase == TrackError.PHASE_DONE and not self.mission_done:
+            self.mission_done, self.done_s = True, t
 
     def on_true_state(self, msg: TrueState) -> None:
-        t = stamp_to_ns(msg.header.stamp) / 1e9
-        self.samples.true_east_m.append(msg.east_m)
-        self.samples.true_all_time_s.append(t)
-        self.samples.true_speed_mps.append(msg.water_speed_mps)
-        self.samples.true_wind_mps.append(msg.wind_speed_mps)
-        self.samples.true_north_m.append(msg.north_m)
-        line = self.lines.get(self.active_line) if self.active_line is not None else None
-        if line is None or not self.scoring(t):
-            return
-        east, north, _ = line.plane.to_enu(msg.latitude_deg, msg.longitude_deg)
-        cross_track, _, _ = line.errors(east, north, msg.course_rad)
-        self.samples.true_time_s.append(t)
-        self.samples.true_cross_track_m.append(cross_track)
+        self.truth.append(TruthSample(stamp_to_ns(msg.header.stamp) / 1e9, msg.east_m, msg.north_m, msg.latitude_deg,
+                                      msg.longitude_deg, msg.course_rad, msg.water_speed_mps, msg.wind_speed_mps))
 
     def on_command(self, msg: RudderCommand) -> None:
-        self.samples.commands_rad_s.append(msg.rudder_rate_rad_s)
-        self.samples.command_modes.append(msg.mode)
+        self.commands.append((stamp_to_ns(msg.header.stamp) / 1e9, int(msg.mode), float(msg.rudder_rate_rad_s)))
 
     def on_state(self, msg: ControllerState) -> None:
-        self.samples.controller_status.append(msg.status)
+        self.states.append((stamp_to_ns(msg.header.stamp) / 1e9, int(msg.status)))
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        t = stamp_to_ns(msg.header.stamp) / 1e9
+        for status in msg.status:
+            self.diagnostics.append(DiagnosticEvent(t, status.name, int.from_bytes(bytes(status.level), "little") if
+                                                    isinstance(status.level, (bytes, bytearray)) else int(status.level),
+                                                    status.message, {kv.key: kv.value for kv in status.values}))
+
+    def end_s(self, duration_s: float, *, stop_when_done: bool) -> float:
+        """Where the run ends in sim time: its duration, or the mission's end."""
+        if stop_when_done and self.done_s is not None:
+            return min(duration_s, self.done_s)
+        return duration_s
+
+    def complete_until(self, duration_s: float, *, stop_when_done: bool) -> bool:
+        """True once every track error and true state up to the run's end has arrived."""
+        end = self.end_s(duration_s, stop_when_done=stop_when_done)
+        if self.sim_time_s < end:
+            return False
+        return (bool(self.track) and self.track[-1].time_s >= end and bool(self.truth) and self.truth[-1].time_s >= end)
+
+    @property
+    def samples(self) -> RunSamples:
+        return self.samples_until(float("inf"))
+
+    def samples_until(self, end_s: float) -> RunSamples:
+        """Everything received stamped up to `end_s`, sorted by stamp, with the scored windows and samples."""
+        s = RunSamples()
+        track = sorted((e for e in self.track if e.time_s <= end_s), key=lambda e: e.time_s)
+        s.windows = scoring_windows(track, max_gap_s=self.max_gap_s)
+        for e in track:
+            s.all_time_s.append(e.time_s)
+            s.all_cross_track_m.append(e.cross_track_m if e.valid else math.nan)
+            if e.valid and e.phase == TRACKING and in_windows(e.time_s, s.windows, self.settle_s):
+                s.time_s.append(e.time_s)
+                s.cross_track_m.append(e.cross_track_m)
+        for x in sorted((x for x in self.truth if x.time_s <= end_s), key=lambda x: x.time_s):
+            s.true_all_time_s.append(x.time_s)
+            s.true_east_m.append(x.east_m)
+            s.true_north_m.append(x.north_m)
+            s.true_speed_mps.append(x.speed_mps)
+            s.true_wind_mps.append(x.wind_mps)
+            window = in_windows(x.time_s, s.windows, self.settle_s)
+            line = self.lines.get(window.line_id) if window is not None else None
+            if line is None:
+                continue
+            east, north, _ = line.plane.to_enu(x.latitude_deg, x.longitude_deg)
+            s.true_time_s.append(x.time_s)
+            s.true_cross_track_m.append(line.errors(east, north, x.course_rad)[0])
+        for t, mode, rate in sorted(c for c in self.commands if c[0] <= end_s):
+            s.command_time_s.append(t)
+            s.command_modes.append(mode)
+            s.commands_rad_s.append(rate)
+        s.controller_status = [status for t, status in sorted(self.states) if t <= end_s]
+        s.diagnostics = sorted((d for d in self.diagnostics if d.time_s <= end_s), key=lambda d: (d.time_s, d.name))
+        return s

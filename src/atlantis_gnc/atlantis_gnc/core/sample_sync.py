@@ -1,0 +1,177 @@
+"""The samples that belong to a GPS fix: the inputs of one GNC step, matched by stamp.
+
+The GNC step runs when a fix that paces it arrives (:mod:`.pacing`). Its other
+inputs (GPS velocity, rudder angle, heading) come on other topics, and DDS
+does not order messages across topics, so each is taken from its own buffer
+by stamp, never by arrival order: the latest sample stamped at or before the
+fix (within `tolerance_s`, for sensors that are not sampled on the same
+instant). The step is ready once every buffer is settled for the fix: it
+holds a sample stamped at or after ``fix - tolerance_s`` (so no earlier
+sample can still arrive: a topic's samples arrive in order), or its latest
+sample is already too old to be used. A sample older than its sensor's
+`max_age_s`, or a value that has not changed for `frozen_after_s` (a sensor
+stuck on its last reading), makes the step invalid and says why.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+from .pacing import FixPacer
+
+__all__ = ["Sample", "SensorBuffer", "StepInputs", "FixSynchronizer"]
+
+
+@dataclass(frozen=True)
+class Sample:
+    stamp_ns: int
+    value: tuple[float, ...]
+
+
+@dataclass
+class SensorBuffer:
+    """Recent samples of one sensor in stamp order (`history_s` of them), and its limits."""
+
+    name: str
+    max_age_s: float
+    frozen_after_s: float = 0.0
+    history_s: float = 2.0
+    samples: deque[Sample] = field(default_factory=deque)
+    unchanged_since_ns: int | None = None
+    out_of_order: int = 0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.max_age_s) and self.max_age_s > 0):
+            raise ValueError(f"{self.name}: max_age_s must be positive; found {self.max_age_s!r}")
+        if not (math.isfinite(self.frozen_after_s) and self.frozen_after_s >= 0):
+            raise ValueError(f"{self.name}: frozen_after_s must be >= 0 (0: no check); found {self.frozen_after_s!r}")
+
+    def add(self, stamp_ns: int, value: tuple[float, ...]) -> bool:
+        """Keep a sample; False (and counted) when it is not newer than the last one."""
+        if self.samples and stamp_ns <= self.samples[-1].stamp_ns:
+            self.out_of_order += 1
+            return False
+        if not self.samples or value != self.samples[-1].value:
+            self.unchanged_since_ns = stamp_ns
+        self.samples.append(Sample(int(stamp_ns), value))
+        horizon = stamp_ns - round(self.history_s * 1e9)
+        while len(self.samples) > 1 and self.samples[0].stamp_ns < horizon:
+            self.samples.popleft()
+        return True
+
+    def settled(self, stamp_ns: int, tolerance_ns: int) -> bool:
+        """True when nothing that arrives later can change :meth:`at` for `stamp_ns`."""
+        if not self.samples:
+            return False
+        latest = self.samples[-1].stamp_ns
+        return latest >= stamp_ns - tolerance_ns or stamp_ns - latest > round(self.max_age_s * 1e9)
+
+    def at(self, stamp_ns: int, tolerance_ns: int) -> tuple[Sample | None, str]:
+        """(the sample that belongs to `stamp_ns`, "") or (None, why there is none usable)."""
+        chosen = None
+        for sample in reversed(self.samples):
+            if sample.stamp_ns <= stamp_ns + tolerance_ns:
+                chosen = sample
+                break
+        if chosen is None:
+            return None, f"no {self.name} sample at or before the fix"
+        age_s = (stamp_ns - chosen.stamp_ns) / 1e9
+        if age_s > self.max_age_s:
+            return None, f"{self.name} stale: {age_s:.3f} s old at the fix (limit {self.max_age_s:g} s)"
+        if not all(math.isfinite(v) for v in chosen.value):
+            return None, f"{self.name} not finite"
+        if (self.frozen_after_s > 0 and self.unchanged_since_ns is not None and chosen is self.samples[-1]
+                and (chosen.stamp_ns - self.unchanged_since_ns) / 1e9 >= self.frozen_after_s):
+            return None, f"{self.name} frozen: unchanged for {(chosen.stamp_ns - self.unchanged_since_ns) / 1e9:.2f} s"
+        return chosen, ""
+
+
+@dataclass(frozen=True)
+class StepInputs:
+    """What one GNC step is built from: the fix and, per sensor, its sample's value (None: unusable)."""
+
+    stamp_ns: int
+    latitude_deg: float
+    longitude_deg: float
+    fix_ok: bool
+    values: dict[str, tuple[float, ...] | None]
+    problems: tuple[str, ...]
+    forced: bool = False
+
+    @property
+    def valid(self) -> bool:
+        return self.fix_ok and not self.problems
+
+
+class FixSynchronizer:
+    """Pending paced fix + sensor buffers -> :class:`StepInputs` once the step can be computed.
+
+    Feed every fix to :meth:`fix` and every sample to :meth:`sample`; each
+    returns the inputs of a step when one became ready (at most one pending
+    step: a new paced fix completes the previous one with what it has).
+    """
+
+    def __init__(self, pacer: FixPacer, buffers: list[SensorBuffer], *, tolerance_s: float) -> None:
+        if not (math.isfinite(tolerance_s) and tolerance_s >= 0):
+            raise ValueError(f"tolerance_s must be >= 0; found {tolerance_s!r}")
+        self.pacer = pacer
+        self.buffers = {b.name: b for b in buffers}
+        self.tolerance_ns = round(tolerance_s * 1e9)
+        self.pending: tuple[int, float, float, bool] | None = None
+        self.fixes = 0
+        self.steps = 0
+        self.forced = 0
+        self.out_of_order_fixes = 0
+        self._last_fix_ns: int | None = None
+
+    def fix(self, stamp_ns: int, latitude_deg: float, longitude_deg: float, fix_ok: bool) -> list[StepInputs]:
+        """A fix arrived; the steps that are ready because of it (0, 1 or 2)."""
+        if self._last_fix_ns is not None and stamp_ns <= self._last_fix_ns:
+            self.out_of_order_fixes += 1
+            return []
+        self._last_fix_ns = stamp_ns
+        self.fixes += 1
+        ready = []
+        if not self.pacer.paces(stamp_ns):
+            return ready
+        if self.pending is not None:
+            ready.append(self.complete(forced=True))
+        self.pending = (int(stamp_ns), float(latitude_deg), float(longitude_deg), bool(fix_ok))
+        step = self.poll()
+        if step is not None:
+            ready.append(step)
+        return ready
+
+    def sample(self, name: str, stamp_ns: int, value: tuple[float, ...]) -> StepInputs | None:
+        """A sensor sample arrived; the step it made ready, if any."""
+        self.buffers[name].add(stamp_ns, value)
+        return self.poll()
+
+    def poll(self) -> StepInputs | None:
+        if self.pending is None:
+            return None
+        stamp = self.pending[0]
+        if all(b.settled(stamp, self.tolerance_ns) for b in self.buffers.values()):
+            return self.complete(forced=False)
+        return None
+
+    def complete(self, *, forced: bool) -> StepInputs:
+        """The pending step with what the buffers hold now (`forced`: not every sensor was settled)."""
+        if self.pending is None:
+            raise RuntimeError("no pending GNC step to complete")
+        stamp, lat, lon, fix_ok = self.pending
+        self.pending = None
+        values: dict[str, tuple[float, ...] | None] = {}
+        problems = [] if fix_ok else ["GPS reports no fix"]
+        if not (math.isfinite(lat) and math.isfinite(lon)):
+            problems.append("fix position not finite")
+        for name, buffer in self.buffers.items():
+            sample, why = buffer.at(stamp, self.tolerance_ns)
+            values[name] = None if sample is None else sample.value
+            if why:
+                problems.append(why)
+        self.steps += 1
+        self.forced += int(forced)
+        return StepInputs(stamp, lat, lon, fix_ok, values, tuple(problems), forced)
