@@ -1,24 +1,34 @@
-"""Benchmark: real-time factor of the simulator alone and of the closed loop (issue 5).
+"""Benchmark: the simulated loop's pace and latency (issues 5 and 10). Prints figures; times nothing against a limit.
 
 1. the plant core alone (100 Hz integration and sensor models, no ROS, no CAN);
-2. the plant_sim node alone in its own process (CAN frames on udp_multicast,
-   /clock over DDS), asked for 100x;
-3. the closed loop: plant_sim, can_bridge, line_guidance, lqg_controller in
-   separate processes, asked for 10x and 20x.
-The factor is sim seconds over wall seconds once /clock runs (start-up
-excluded). Run with `make bench` or `python3 scripts/atlantis.py bench sim`.
+2. the lockstep closed loop of the full graph (plant_sim, can_bridge, line_guidance,
+   lqg_controller, recorder, in separate processes on udp_multicast and DDS):
+   its real-time factor per seed and its score, then the same scenario again with
+   two CPU burners beside it (the score must not change, the pace may);
+3. the free-running loop at 1x on the wall clock, with a sniffer on the bus: the
+   latency from each pacing GPS frame to the RudderCommand frame that answers it
+   (paired by the command's stamp_ms), p50/p99/max, from the frames' kernel
+   receive timestamps (`--latency-s`, default 600 s: "at least 10 minutes").
+
+Run with `make bench` or `python3 scripts/atlantis.py bench sim [-- --latency-s 60]`.
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
+import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
+ORIGIN = (36.8, -121.8)
 
 
 def plant_core() -> float:
@@ -33,63 +43,116 @@ def plant_core() -> float:
     return steps * plant.params.step_s / (time.perf_counter() - start)
 
 
-def plant_node_alone(work: Path) -> float:
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from rosgraph_msgs.msg import Clock
-
-    from atlantis_gnc.graph import NodeSpec, node_graph
-    from atlantis_gnc.ros import stamp_to_ns
-    from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP
-
-    context = Context()
-    rclpy.init(context=context, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")))
-    try:
-        node = Node("bench", context=context)
-        clocks: list[tuple[float, float]] = []
-        node.create_subscription(Clock, "/clock", lambda m: clocks.append((time.monotonic(), stamp_to_ns(m.clock) / 1e9)), 10)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        with node_graph(work / "logs_plant") as graph:
-            graph.start(NodeSpec("atlantis_sim", "plant_sim", [ROOT / "params" / "plant_sim.yaml"],
-                                 {"speed_factor": 100.0, "interface": "udp_multicast", "channel": UDP_MULTICAST_GROUP}))
-            deadline = time.monotonic() + 30
-            while (not clocks or clocks[-1][0] - clocks[0][0] < 8.0) and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.05)
-        (w0, s0), (w1, s1) = clocks[0], clocks[-1]
-        return (s1 - s0) / (w1 - w0)
-    finally:
-        rclpy.try_shutdown(context=context)
-
-
-def closed_loop(work: Path, speed_factor: float) -> tuple[float, float]:
+def controller_file(work: Path) -> Path:
     from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
     from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_controller
-    from atlantis_sim.closed_loop import SimRun, run_sim, straight_line
 
-    controller = save_controller(work / "controller.yaml", design_controller(
+    return save_controller(work / "controller.yaml", design_controller(
         discretize(normalized_kinematic_model()), cross_track_max=0.15, rudder_rate_max_rad_s=math.radians(25),
         kind=ControllerKind.KINEMATIC_LQR))
-    duration = 15.0 * speed_factor
-    run = run_sim(SimRun(lines=[straight_line((36.8, -121.8), length_m=2 * duration + 100)], duration_s=duration,
-                         controller_file=controller, sim={"speed_factor": speed_factor}, wall_timeout_s=120),
-                  params_dir=ROOT / "params", log_dir=work / f"logs_{speed_factor:g}")
-    return run.steady_real_time_factor, run.score.cross_track_std_m if run.score else math.nan
 
 
-def main() -> int:
+def lockstep_run(work: Path, seed: int, label: str, duration_s: float = 120.0) -> tuple[float, float, int]:
+    """(real-time factor once running, STE std m, lockstep timeouts) of one recorded lockstep run."""
+    from atlantis_sim.closed_loop import SimRun, run_sim, straight_line
+
+    run = run_sim(SimRun(lines=[straight_line(ORIGIN, length_m=600.0)], duration_s=duration_s,
+                         controller_file=controller_file(work), record_bag=work / f"bag_{label}", settle_s=40.0,
+                         sim={"initial_north_m": 3.0, "plant.seed": seed}, wall_timeout_s=300),
+                  params_dir=ROOT / "params", log_dir=work / f"logs_{label}")
+    std = run.score.cross_track_std_m if run.score else math.nan
+    return run.steady_real_time_factor, std, run.samples.lockstep_timeouts()
+
+
+class Sniffer:
+    """Every pacing GPS frame and every RudderCommand frame on the bus, with its kernel receive time."""
+
+    def __init__(self, channel: str) -> None:
+        import can
+
+        from atlantis_can_bridge.core.dbc import CanCodec
+        from atlantis_can_bridge.core.rudder_frame import stamp_ms
+        from atlantis_gnc.core.pacing import FixPacer
+
+        self.can, self.codec, self.stamp_ms = can, CanCodec(), stamp_ms
+        self.bus = can.Bus(interface="udp_multicast", channel=channel)
+        self.ids = {name: self.codec.frame_id(name) for name in ("BusTime", "GPS_Position", "RudderCommand")}
+        self.pacer = FixPacer(0.2, 0.05)
+        self.fixes: dict[int, float] = {}  # stamp_ms -> receive time of the pacing GPS frame
+        self.latencies_ms: list[float] = []
+        self.bus_time_ns = 0
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.run, daemon=True)
+        self.thread.start()
+
+    def run(self) -> None:
+        while not self.stop.is_set():
+            msg = self.bus.recv(timeout=0.1)
+            if msg is None:
+                continue
+            if msg.arbitration_id == self.ids["BusTime"]:
+                self.bus_time_ns = int(self.codec.decode(msg.arbitration_id, bytes(msg.data)).signals["time_ms"]) * 1_000_000
+            elif msg.arbitration_id == self.ids["GPS_Position"] and self.pacer.paces(self.bus_time_ns):
+                self.fixes[self.stamp_ms(self.bus_time_ns)] = msg.timestamp
+            elif msg.arbitration_id == self.ids["RudderCommand"]:
+                sent = self.fixes.pop(int(self.codec.decode(msg.arbitration_id, bytes(msg.data)).signals["stamp_ms"]), None)
+                if sent is not None:
+                    self.latencies_ms.append((msg.timestamp - sent) * 1e3)
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join()
+        self.bus.shutdown()
+
+
+def free_running_latency(work: Path, duration_s: float) -> np.ndarray:
+    from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, SimRun, run_sim, straight_line
+
+    sniffer = Sniffer(UDP_MULTICAST_GROUP)
+    try:
+        run_sim(SimRun(lines=[straight_line(ORIGIN, length_m=2 * duration_s + 200)], duration_s=duration_s,
+                       controller_file=controller_file(work), settle_s=30.0,
+                       sim={"lockstep": False, "speed_factor": 1.0, "initial_north_m": 1.0},
+                       wall_timeout_s=duration_s * 1.5 + 60),
+                params_dir=ROOT / "params", log_dir=work / "logs_1x")
+    finally:
+        sniffer.close()
+    return np.array(sniffer.latencies_ms)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--latency-s", type=float, default=600.0, help="wall seconds of the 1x latency run")
+    parser.add_argument("--seeds", type=int, default=3, help="lockstep runs (seeds 1..N)")
+    args = parser.parse_args(argv)
     if os.environ.get("ATLANTIS_NETNS") != "private":
         print("run inside the private network namespace: python3 scripts/atlantis.py bench sim", file=sys.stderr)
         return 2
     work = Path(tempfile.mkdtemp(prefix="bench_sim_"))
-    print(f"plant core alone (no ROS, no CAN):           {plant_core():7.1f}x real time", flush=True)
-    print(f"plant_sim node alone, asked for 100x:         {plant_node_alone(work):7.1f}x real time", flush=True)
-    for factor in (10.0, 20.0):
-        rtf, std = closed_loop(work, factor)
-        print(f"closed loop (sim, bridge, guidance, controller), asked for {factor:g}x: {rtf:5.1f}x real time "
-              f"(STE std {std:.3f} m)", flush=True)
+    print(f"plant core alone (no ROS, no CAN): {plant_core():7.1f}x real time", flush=True)
+    rtfs = []
+    for seed in range(1, args.seeds + 1):
+        rtf, std, timeouts = lockstep_run(work, seed, f"seed{seed}")
+        rtfs.append(rtf)
+        print(f"lockstep full graph (plant, bridge, guidance, controller, recorder), seed {seed}: {rtf:5.1f}x real "
+              f"time, STE std {std:.6f} m, {timeouts} lockstep timeouts", flush=True)
+    burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        rtf, std, timeouts = lockstep_run(work, 1, "seed1_busy")
+    finally:
+        for p in burners:
+            p.kill()
+    print(f"  seed 1 again beside 2 CPU burners: {rtf:5.1f}x real time, STE std {std:.6f} m, {timeouts} timeouts",
+          flush=True)
+    print(f"lockstep real-time factor over {len(rtfs)} seeds: mean {np.mean(rtfs):.1f}x, min {np.min(rtfs):.1f}x, "
+          f"max {np.max(rtfs):.1f}x", flush=True)
+    latencies = free_running_latency(work, args.latency_s)
+    if latencies.size:
+        p50, p99 = np.percentile(latencies, [50, 99])
+        print(f"free-running at 1x for {args.latency_s:.0f} s: GPS frame -> rudder command frame over {latencies.size} "
+              f"GNC steps: p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {latencies.max():.2f} ms", flush=True)
+    else:
+        print("free-running at 1x: no GNC step was answered", flush=True)
     return 0
 
 

@@ -11,5 +11,6 @@
     reconnect_initial_s: 0.1     # s, first delay before reopening a lost bus (doubles per failure)
     reconnect_max_s: 5.0         # s
     receive_timeout_s: 0.05      # s, one bounded wait for a frame
+    receive_buffer_bytes: 4194304  # kernel receive buffer of the bus socket: bursts wait there, not dropped
     stamp_source: auto           # receive_time, bus_time (BusTime frames) or auto: bus_time on sim time
     gps_position_std_m: 0.36     # m, reported in NavSatFix covariance

@@ -8,7 +8,8 @@
     gnc_period_s: 0.2            # s, the fix pacing rule of line_guidance (same values there)
     pace_tolerance_s: 0.05       # s
     command_latency_s: 0.02      # s (sim), a command acts this long after the fix it answers
-    lockstep_timeout_s: 2.0      # s (wall), then the step goes on without its command (counted, logged)
+    lockstep_timeout_s: 10.0     # s (wall), then the step goes on without its command (counted, logged; the first: start_timeout_s)
+    lockstep_resend_s: 0.5       # s (wall), the step's frames go out again while its command has not come
     lockstep_wait_s: 0.002       # s (wall), one blocking wait for a frame inside a tick (0 in sim_with_bridge)
     tick_budget_s: 0.02          # s (wall), integration per tick before returning to the executor
     clock_period_s: 0.05         # s (sim), period of /clock (sim-time timers resolve to it; also sent at each GNC step)

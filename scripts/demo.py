@@ -53,8 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "demo")
     parser.add_argument("--speed-factor", type=float,
-                        help="sim seconds per wall second (default 10; 5 on the virtual bus, where the simulator and "
-                             "the bridge share one process and cannot keep 10x on two cores)")
+                        help="run free against the wall clock at this many sim seconds per wall second instead of in "
+                             "lockstep (the default: as fast as the machine allows, the same result on a busy machine)")
     parser.add_argument("--order", type=int, default=4, help="model order (the paper's 4; 0: from the Hankel singular values)")
     parser.add_argument("--cross-track-max-m", type=float, default=0.3, help="Bryson y_max of the LQG design, m")
     parser.add_argument("--kinematic-cross-track-max-m", type=float, default=0.6,
@@ -72,8 +72,6 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(out)
     out.mkdir(parents=True)
     started = time.monotonic()
-    if args.speed_factor is None:
-        args.speed_factor = 5.0 if args.can_interface == "virtual" else 10.0
     channel = args.can_channel or (UDP_MULTICAST_GROUP if args.can_interface == "udp_multicast" else "atlantis")
     w = Workflow(out=out, params_dir=ROOT / "params", speed_factor=args.speed_factor,
                  domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")), can_interface=args.can_interface,
@@ -102,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
                   "hankel_singular_values": list(model.hankel_singular_values[:8]),
                   "normalization": model.normalization.name.lower(), "bags": [str(b) for b in bags]},
         "controller": {"file": str(controller_file), "cross_track_max_m": args.cross_track_max_m},
+        "pace": w.describe_pace(),
         "runs": {"trolling": trolling, "wing": wing},
         "speed_comparison": comparison,
         "paper": PAPER,
@@ -117,7 +116,10 @@ def main(argv: list[str] | None = None) -> int:
         text.append(
             f"{name}: STE mean {entry['cross_track_mean_m']:+.3f} m, std {entry['cross_track_std_m']:.3f} m; "
             f"TSE mean {entry['true_cross_track_mean_m']:+.3f} m, std {entry['true_cross_track_std_m']:.3f} m; "
-            f"speed {entry['speed_min_mps']:.1f}-{entry['speed_max_mps']:.1f} m/s"
+            f"speed {entry['speed_min_mps']:.1f}-{entry['speed_max_mps']:.1f} m/s; {entry['pace']} at "
+            f"{entry['real_time_factor']:.1f}x, {entry['lockstep_timeouts']} lockstep timeouts, "
+            f"{entry['warn_diagnostics_while_tracking']} WARN/STALE diagnostics and "
+            f"{entry['safe_holds_while_tracking']} safe holds while tracking"
             + (f"; wind {entry['wind_min_mps']:.1f}-{entry['wind_max_mps']:.1f} m/s "
                f"({100 * entry['wind_variation']:.0f} % of its mean)" if "wind_mean_mps" in entry else "")
         )

@@ -1,16 +1,23 @@
 """End to end across processes: plant_sim and can_bridge on a udp_multicast CAN bus, line_guidance,
-lqg_controller or the identification pilot, and the recorder, over DDS (issues 4-6).
+lqg_controller or the identification pilot, and the recorder, over DDS, in lockstep (issues 4-6, 10).
 
 A shortened version of the demo: fails when a node dies, a bag cannot be
-read, identification or design fails, or the cross-track figures miss
-their targets.
+read, identification or design fails, the cross-track figures miss their
+targets, the simulator had to go on without a command, or two runs of the
+same scenario, one of them beside CPU burners, differ in any figure.
 """
 
 from __future__ import annotations
 
 import math
 import subprocess
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
 from conftest import PARAMS
 from rosbags.rosbag2 import Reader
@@ -19,7 +26,15 @@ from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
 from atlantis_gnc.core.lqg import ControllerKind, design_controller, load_controller, save_controller
 from atlantis_gnc.core.statespace import load_model
 from atlantis_sim.closed_loop import SimRun, back_and_forth, run_sim, straight_line
-from atlantis_sim.workflow import ORIGIN_DEG, Workflow, closed_loop, design, identification_runs, identify_model
+from atlantis_sim.workflow import (
+    ORIGIN_DEG,
+    SCORE_KEYS,
+    Workflow,
+    closed_loop,
+    design,
+    identification_runs,
+    identify_model,
+)
 
 pytestmark = pytest.mark.e2e
 NODES = {"can_bridge", "line_guidance", "lqg_controller", "plant_sim", "recorder"}
@@ -38,18 +53,20 @@ def test_kinematic_lqr_holds_the_line_through_the_can_bridge(env, tmp_path):
         model, cross_track_max=0.6 / 4.0, rudder_rate_max_rad_s=math.radians(25), kind=ControllerKind.KINEMATIC_LQR))
     run = run_sim(SimRun(
         lines=[straight_line(ORIGIN_DEG, length_m=600.0)], duration_s=120.0, controller_file=controller,
-        record_bag=tmp_path / "bag", settle_s=40.0, sim={"speed_factor": 5.0, "initial_north_m": 3.0, "plant.seed": 2},
+        record_bag=tmp_path / "bag", settle_s=40.0, sim={"initial_north_m": 3.0, "plant.seed": 2},
         wall_timeout_s=150.0,
     ), params_dir=PARAMS, log_dir=tmp_path / "logs", domain_id=int(env["ROS_DOMAIN_ID"]))
     assert run.exit_codes == dict.fromkeys(NODES, 0)
     s = run.score
     assert s is not None and s.samples > 200 and s.true_samples > 400
-    # The kinematic LQR (y_max 0.6 m) against the lagging plant through the multi-process loop: at 10x its STE
-    # std measured 0.18-0.32 m and once 1.02 m (a limit cycle from the loop's latency), so this runs at 5x;
-    # open loop drifts metres. With the 0.36 m GPS error TSE stays under 1 m.
-    assert abs(s.cross_track_mean_m) < 0.15 and s.cross_track_std_m < 0.5
+    # The kinematic LQR (y_max 0.6 m) against the lagging plant, in lockstep: STE std 0.145 m (seed 2); open
+    # loop drifts metres. With the 0.36 m GPS error TSE stays under 1 m.
+    assert abs(s.cross_track_mean_m) < 0.1 and s.cross_track_std_m < 0.25
     assert abs(s.true_cross_track_mean_m) < 1.0 and s.true_cross_track_std_m < 1.0
     assert run.samples.command_modes.count(0) > 200  # MODE_CONTROL commands went through the bridge to the rudder
+    # a healthy lockstep run: every GNC step got its command, and the bridge saw nothing wrong while tracking
+    assert run.samples.lockstep_timeouts() == 0
+    assert run.samples.tracking_diagnostics() == [] and run.samples.safe_holds_while_tracking() == 0
     with Reader(tmp_path / "bag") as reader:
         topics = {c.topic: c for c in reader.connections}
         assert reader.message_count > 1000
@@ -62,29 +79,59 @@ def test_without_a_shared_bus_plant_and_bridge_run_in_one_process_on_the_virtual
         model, cross_track_max=0.6 / 4.0, rudder_rate_max_rad_s=math.radians(25), kind=ControllerKind.KINEMATIC_LQR))
     run = run_sim(SimRun(
         lines=[straight_line(ORIGIN_DEG, length_m=400.0)], duration_s=80.0, controller_file=controller, settle_s=30.0,
-        sim={"speed_factor": 5.0, "initial_north_m": 2.0}, can_interface="virtual", can_channel="e2e",
+        sim={"initial_north_m": 2.0}, can_interface="virtual", can_channel="e2e",
         wall_timeout_s=90.0,
     ), params_dir=PARAMS, log_dir=tmp_path / "logs", domain_id=int(env["ROS_DOMAIN_ID"]))
     assert run.exit_codes == {"line_guidance": 0, "lqg_controller": 0, "sim_with_bridge": 0}
     assert run.score is not None and run.score.samples > 150 and run.score.cross_track_std_m < 0.3
+    assert run.samples.lockstep_timeouts() == 0
 
 
-def test_shortened_paper_workflow_from_bags_to_line_following(env, tmp_path):
-    w = Workflow(out=tmp_path, params_dir=PARAMS, domain_id=int(env["ROS_DOMAIN_ID"]), log=lambda s: None)
+def shortened_workflow(out: Path, domain_id: int) -> tuple[Any, dict[str, Any]]:
+    """Identification passes -> bag -> identify -> design -> LQG line following; the model and the run's entry."""
+    w = Workflow(out=out, params_dir=PARAMS, domain_id=domain_id, log=lambda s: None)
     bags = identification_runs(w, [2.5], length_m=200.0, passes=3)
-    model_file = identify_model(w, bags, order=4, observer_order=40)
+    model_file = identify_model(w, bags, order=None, observer_order=40)
     model = load_model(model_file, require_observer=True)
-    assert model.n_states == 4 and model.is_observer_stable()
     assert [str(b.resolve()) for b in bags] == model.provenance["bags"]
     controller_file = design(w, model_file, cross_track_max_m=0.3)
-    assert (tmp_path / "design" / "pole_zero.png").stat().st_size > 0
-    assert (tmp_path / "identification" / "hankel_singular_values.png").stat().st_size > 0
     load_controller(controller_file)
     entry = closed_loop(w, "trolling", controller_file, back_and_forth(ORIGIN_DEG, length_m=200.0, passes=1),
                         duration_s=110.0, sim={"initial_north_m": 3.0, "plant.seed": 5}, settle_s=30.0)
+    return model, entry
+
+
+@contextmanager
+def cpu_burners(count: int = 2) -> Iterator[None]:
+    """`count` processes spinning on the CPU beside the block, as on a busy laptop or a shared CI runner."""
+    burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)]
+    try:
+        yield
+    finally:
+        for p in burners:
+            p.kill()
+            p.wait()
+
+
+def test_shortened_paper_workflow_is_the_same_on_an_idle_and_a_busy_machine(env, tmp_path):
+    model, entry = shortened_workflow(tmp_path / "idle", int(env["ROS_DOMAIN_ID"]))
+    assert model.is_observer_stable()
+    assert (tmp_path / "idle" / "design" / "pole_zero.png").stat().st_size > 0
+    assert (tmp_path / "idle" / "identification" / "hankel_singular_values.png").stat().st_size > 0
     assert entry["samples"] > 150
     assert abs(entry["cross_track_mean_m"]) < 0.2 and entry["cross_track_std_m"] < 0.35
     assert entry["true_cross_track_std_m"] < 1.0
+    assert entry["lockstep_timeouts"] == 0
+    assert entry["warn_diagnostics_while_tracking"] == 0 and entry["safe_holds_while_tracking"] == 0
+
+    with cpu_burners(2):
+        busy_model, busy_entry = shortened_workflow(tmp_path / "busy", int(env["ROS_DOMAIN_ID"]))
+    # Lockstep: the same samples, so the same model to the last bit and the same scores exactly (the arithmetic
+    # is the same sequence of IEEE operations on the same inputs; only wall-clock figures may differ).
+    for name in ("a", "b", "c", "d", "g"):
+        assert np.array_equal(getattr(model, name), getattr(busy_model, name)), f"model {name} differs"
+    for key in (*SCORE_KEYS, "samples", "true_samples", "sim_s", "lockstep_timeouts"):
+        assert entry[key] == busy_entry[key], f"{key}: {entry[key]!r} idle, {busy_entry[key]!r} busy"
 
 
 def test_graph_processes_are_gone_after_the_runs(env):

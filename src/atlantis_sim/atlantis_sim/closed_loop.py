@@ -22,7 +22,7 @@ from pathlib import Path
 import rclpy
 import yaml
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.core.guidance import GeoLine
@@ -136,7 +136,7 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
     started = time.monotonic()
     try:
         monitor = RunMonitor(list(run.lines), settle_s=run.settle_s, context=context)
-        executor = SingleThreadedExecutor(context=context)
+        executor = EventsExecutor(context=context)
         executor.add_node(monitor)
         with node_graph(log_dir, env) as graph:
             if run.record_bag is not None:

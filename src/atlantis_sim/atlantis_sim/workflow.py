@@ -53,15 +53,21 @@ RUN_TOPICS = ["/atlantis/track_error", "/atlantis/rudder/command", "/atlantis/gp
 PASS_MARGIN_S = 60.0
 """Sim time allowed per pass beyond length / speed (the turn, the capture); the run ends with the mission."""
 SCORE_KEYS = ("cross_track_mean_m", "cross_track_std_m", "true_cross_track_mean_m", "true_cross_track_std_m")
+MIN_LOCKSTEP_SPEED = 2.0
+"""Sim seconds per wall second a lockstep run reaches at the least here (for wall-clock timeouts only)."""
+RECORD_FROM_S = 1.0
+"""Bags begin at this sim time: the start-up, when DDS may still be matching the recorder, is left out, so
+every run of a scenario records the same samples."""
 
 
 @dataclass(frozen=True)
 class Workflow:
-    """Where things go and how fast the simulation runs."""
+    """Where things go and how the simulation runs: in lockstep (the default, `speed_factor` None), or free
+    against the wall clock at `speed_factor`."""
 
     out: Path
     params_dir: Path
-    speed_factor: float = 10.0
+    speed_factor: float | None = None
     domain_id: int | None = None
     can_interface: str = "udp_multicast"
     can_channel: str = UDP_MULTICAST_GROUP
@@ -73,6 +79,20 @@ class Workflow:
 
     def say(self, text: str) -> None:
         self.log(f"[demo] {text}")
+
+    @property
+    def pace(self) -> dict[str, object]:
+        """plant_sim parameters for the pace of the run."""
+        if self.speed_factor is None:
+            return {"lockstep": True}
+        return {"lockstep": False, "speed_factor": self.speed_factor}
+
+    def wall_timeout_s(self, sim_s: float) -> float:
+        """A generous bound on a run's wall time: a lockstep run on this 2-core machine goes at 5x or more."""
+        return sim_s / (self.speed_factor or MIN_LOCKSTEP_SPEED) * 3 + 60
+
+    def describe_pace(self) -> str:
+        return "lockstep" if self.speed_factor is None else f"{self.speed_factor:g}x free-running"
 
 
 def identification_runs(w: Workflow, speeds_mps: Sequence[float], *, length_m: float, passes: int = 2,
@@ -88,12 +108,15 @@ def identification_runs(w: Workflow, speeds_mps: Sequence[float], *, length_m: f
         w.say(f"identification run {i + 1}/{len(speeds_mps)}: {passes} passes of {length_m:.0f} m at {speed} m/s -> {bag.name}")
         run = run_sim(SimRun(
             lines=lines, duration_s=duration, driver=Driver.PILOT, record_bag=bag, settle_s=5.0,
-            sim={"speed_factor": w.speed_factor, "plant.cruise_speed_mps": speed, "plant.seed": seed + i},
-            pilot={"seed": seed + i}, recorder={"topics": RUN_TOPICS}, wall_timeout_s=duration / w.speed_factor * 3 + 60,
+            sim={**w.pace, "plant.cruise_speed_mps": speed, "plant.seed": seed + i},
+            pilot={"seed": seed + i}, recorder={"topics": RUN_TOPICS, "record_from_s": RECORD_FROM_S},
+            wall_timeout_s=w.wall_timeout_s(duration),
             **w.can,
         ), params_dir=w.params_dir, log_dir=w.out / "logs" / bag.name, domain_id=w.domain_id)
         _require_clean_exit(run, bag.name)
-        w.say(f"  {run.sim_s:.0f} s sim in {run.wall_s:.0f} s wall ({run.steady_real_time_factor:.1f}x once running)")
+        w.say(f"  {run.sim_s:.0f} s sim in {run.wall_s:.0f} s wall ({run.steady_real_time_factor:.1f}x once running, "
+              f"{w.describe_pace()})")
+        _require_lockstep(run, bag.name, w)
         bags.append(bag)
     return bags
 
@@ -102,6 +125,14 @@ def _require_clean_exit(run: ClosedLoopRun, label: str) -> None:
     bad = {k: v for k, v in run.exit_codes.items() if v != 0}
     if bad:
         raise GraphError(f"{label}: nodes exited with {bad}")
+
+
+def _require_lockstep(run: ClosedLoopRun, label: str, w: Workflow) -> None:
+    """A lockstep run whose plant went on without a command is not the deterministic run it claims to be."""
+    timeouts = run.samples.lockstep_timeouts()
+    if w.speed_factor is None and timeouts:
+        raise GraphError(f"{label}: the simulator went on without {timeouts} GNC command(s) (lockstep timeouts); "
+                         f"node logs in {w.out / 'logs' / label}")
 
 
 def _tool(executable: str, args: Sequence[str]) -> str:
@@ -139,14 +170,15 @@ def design(w: Workflow, model_file: Path, *, cross_track_max_m: float, design_sp
 def closed_loop(w: Workflow, name: str, controller_file: Path, lines: Sequence[GeoLine], *, duration_s: float,
                 sim: Mapping[str, object], settle_s: float = 40.0) -> dict[str, Any]:
     """One scored closed-loop run across processes, its plots and its summary entry."""
-    w.say(f"closed loop, {name}: {len(lines)} lines, {duration_s:.0f} s sim at {w.speed_factor:g}x")
+    w.say(f"closed loop, {name}: {len(lines)} lines, {duration_s:.0f} s sim, {w.describe_pace()}")
     bag = w.out / "bags" / f"run_{name}"
     run = run_sim(SimRun(
         lines=lines, duration_s=duration_s, controller_file=controller_file, record_bag=bag, settle_s=settle_s,
-        sim={"speed_factor": w.speed_factor, **sim}, recorder={"topics": RUN_TOPICS},
-        wall_timeout_s=duration_s / w.speed_factor * 3 + 60, **w.can,
+        sim={**w.pace, **sim}, recorder={"topics": RUN_TOPICS, "record_from_s": RECORD_FROM_S},
+        wall_timeout_s=w.wall_timeout_s(duration_s), **w.can,
     ), params_dir=w.params_dir, log_dir=w.out / "logs" / name, domain_id=w.domain_id)
     _require_clean_exit(run, name)
+    _require_lockstep(run, name, w)
     if run.score is None:
         raise GraphError(f"{name}: no scored samples (the boat never settled on a line); logs in {w.out / 'logs' / name}")
     s, samples = run.score, run.samples
@@ -166,6 +198,9 @@ def closed_loop(w: Workflow, name: str, controller_file: Path, lines: Sequence[G
     entry: dict[str, Any] = {
         **{k: getattr(s, k) for k in SCORE_KEYS}, "samples": s.samples, "true_samples": s.true_samples,
         "sim_s": run.sim_s, "wall_s": run.wall_s, "real_time_factor": run.steady_real_time_factor, "bag": str(bag),
+        "pace": w.describe_pace(), "lockstep_timeouts": samples.lockstep_timeouts(),
+        "warn_diagnostics_while_tracking": len(samples.tracking_diagnostics()),
+        "safe_holds_while_tracking": samples.safe_holds_while_tracking(),
         "speed_mean_mps": float(speed.mean()) if speed.size else math.nan,
         "speed_min_mps": float(speed.min()) if speed.size else math.nan,
         "speed_max_mps": float(speed.max()) if speed.size else math.nan,

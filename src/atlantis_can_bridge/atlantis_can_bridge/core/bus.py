@@ -9,6 +9,8 @@ so a flapping interface does not spin the CPU.
 from __future__ import annotations
 
 import math
+import os
+import socket
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,7 +18,7 @@ import can
 
 from .errors import BusConfigurationError
 
-__all__ = ["BusConfig", "ReconnectBackoff", "is_bus_off", "CAN_ERR_BUSOFF", "CAN_ERR_RESTARTED"]
+__all__ = ["BusConfig", "ReconnectBackoff", "is_bus_off", "enlarge_receive_buffer", "CAN_ERR_BUSOFF", "CAN_ERR_RESTARTED"]
 
 CAN_ERR_BUSOFF = 0x40
 """Linux SocketCAN error class bit (linux/can/error.h) of an error frame: the controller went bus-off."""
@@ -81,3 +83,33 @@ class ReconnectBackoff:
 def is_bus_off(msg: can.Message) -> bool:
     """An error frame that reports bus-off (SocketCAN error class)."""
     return bool(msg.is_error_frame and msg.arbitration_id & CAN_ERR_BUSOFF)
+
+
+def enlarge_receive_buffer(bus: can.BusABC, size_bytes: int) -> int | None:
+    """Ask the kernel for a receive buffer of `size_bytes` on the bus's socket (socketcan, udp_multicast).
+
+    A burst of frames then waits in the kernel instead of being dropped while
+    the reader is busy. Returns the size the kernel granted (Linux reports
+    twice what it keeps for bookkeeping; capped by net.core.rmem_max unless
+    the process may override it), or None when the bus has no socket (the
+    virtual bus).
+    """
+    try:
+        fd = bus.fileno()
+    except (NotImplementedError, AttributeError, OSError):
+        return None
+    if fd is None or fd < 0:
+        return None
+    sock = socket.socket(fileno=os.dup(fd))
+    try:
+        for option in (getattr(socket, "SO_RCVBUFFORCE", None), socket.SO_RCVBUF):
+            if option is None:
+                continue
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, option, size_bytes)
+                break
+            except OSError:
+                continue
+        return int(sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
+    finally:
+        sock.close()

@@ -40,7 +40,7 @@ from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
-from atlantis_can_bridge.core.bus import BusConfig, ReconnectBackoff, is_bus_off
+from atlantis_can_bridge.core.bus import BusConfig, ReconnectBackoff, enlarge_receive_buffer, is_bus_off
 from atlantis_can_bridge.core.command_gate import GateDecision, RudderCommandGate
 from atlantis_can_bridge.core.dbc import CanCodec, DecodedFrame
 from atlantis_can_bridge.core.errors import FrameLengthError, SignalRangeError, UnknownFrameError
@@ -70,6 +70,8 @@ PARAMETERS = (
     ParameterSpec("reconnect_initial_s", 0.1, "first delay before reopening a lost bus, s (doubles per failure)", 0.01, 10.0, read_only=True),
     ParameterSpec("reconnect_max_s", 5.0, "longest delay between attempts to reopen the bus, s", 0.1, 60.0, read_only=True),
     ParameterSpec("receive_timeout_s", 0.05, "bound on one wait for a frame (how fast the thread sees shutdown), s", 0.001, 1.0, read_only=True),
+    ParameterSpec("receive_buffer_bytes", 4_194_304, "kernel receive buffer asked for on the bus socket, bytes: bursts "
+                  "wait there instead of being dropped", 65_536, 268_435_456, read_only=True),
     ParameterSpec("stamp_source", "auto", "frame stamps: receive_time, bus_time (the last BusTime frame) or auto "
                   "(bus_time on sim time, else receive_time)", read_only=True),
     ParameterSpec("gps_position_std_m", 0.36, "GPS position standard deviation reported in NavSatFix covariance, m", 0.0, 100.0),
@@ -120,6 +122,7 @@ class CanBridgeNode(Node):
             raise ValueError(f"parameter stamp_source must be one of {', '.join(STAMP_SOURCES)}; found {p['stamp_source']!r}")
         self.bus_time_stamps = p["stamp_source"] == "bus_time" or (p["stamp_source"] == "auto" and self.use_sim_time)
         self.bus_time_ns: int | None = None
+        self.bus_stamp: Time | None = None  # the stamp of the frames since the last BusTime frame
         self.bus_time_id = self.codec.frame_id(_BUS_TIME) if _BUS_TIME in self.codec.message_names else -1
         self.frames_before_bus_time = 0
         self.pending_fix: tuple[DecodedFrame, Time] | None = None
@@ -137,6 +140,7 @@ class CanBridgeNode(Node):
         self.heartbeat_counter = 0
         self.sent_frames = 0
         self.rejected_reported = 0
+        self.receive_buffer_bytes: int | None = None
         self.send_failures = 0
 
         self.fix_pub = self.create_publisher(NavSatFix, "/atlantis/gps/fix", SENSOR_STREAM_QOS)
@@ -197,6 +201,7 @@ class CanBridgeNode(Node):
                 return None
             try:
                 self.bus = self.bus_config.open()
+                self.receive_buffer_bytes = enlarge_receive_buffer(self.bus, self.p["receive_buffer_bytes"])
             except (can.CanError, OSError, ValueError) as exc:
                 delay = self.backoff.failed(time.monotonic())
                 self.bus_monitor.state, self.bus_monitor.last_error = "reconnecting", f"open failed: {exc}"
@@ -238,23 +243,21 @@ class CanBridgeNode(Node):
             if msg is not None:
                 self.handle_frame(msg)
 
-    def frame_stamp(self, msg: can.Message, now: Time) -> Time | None:
-        """The frame's time on this node's clock: the bus time of the last BusTime frame (None before the
-        first), or the frame's receive timestamp (system time, as ROS time is off sim time)."""
-        if self.bus_time_stamps:
-            if self.bus_time_ns is None:
-                return None
-            return Time(nanoseconds=self.bus_time_ns, clock_type=now.clock_type)
+    def frame_stamp(self, msg: can.Message, now: Time) -> Time:
+        """The frame's receive timestamp on this node's clock (system time, as ROS time is off sim time)."""
         if not msg.timestamp:
             return now
         return Time(nanoseconds=round(msg.timestamp * 1e9), clock_type=now.clock_type)
 
     def handle_frame(self, msg: can.Message) -> None:
         """Decode one frame and publish it; count and drop what is bad."""
-        now = self.get_clock().now()  # one clock read per frame: monitors and stamp
-        if self.bus_time_stamps and msg.arbitration_id == self.bus_time_id and not msg.is_error_frame:
-            self.take_bus_time(msg)
-        stamp = self.frame_stamp(msg, now)
+        stamp: Time | None
+        if self.bus_time_stamps:  # the bus time of the last BusTime frame; None before the first
+            if msg.arbitration_id == self.bus_time_id and not msg.is_error_frame:
+                self.take_bus_time(msg)
+            stamp = self.bus_stamp
+        else:
+            stamp = self.frame_stamp(msg, self.get_clock().now())  # one clock read per frame: monitors and stamp
         if stamp is None:
             self.frames_before_bus_time += 1
             return
@@ -271,6 +274,7 @@ class CanBridgeNode(Node):
         except (FrameLengthError, SignalRangeError):
             return  # counted as the CLOCK module's decode error by account()
         self.bus_time_ns = int(time_ms) * 1_000_000
+        self.bus_stamp = Time(nanoseconds=self.bus_time_ns, clock_type=self.get_clock().clock_type)
 
     def account(self, msg: can.Message, now_s: float) -> DecodedFrame | None:
         """Decode and count one frame; the sensor frame to publish, or None."""
@@ -417,7 +421,7 @@ class CanBridgeNode(Node):
             self.bus_config.describe(), state=b.state, frames=b.frames, unknown_ids=b.unknown_ids,
             error_frames=b.error_frames, bus_errors=b.bus_errors, reconnects=b.reconnects,
             sent_frames=self.sent_frames, send_failures=self.send_failures,
-            stamps="bus_time" if self.bus_time_stamps else "receive_time",
+            stamps="bus_time" if self.bus_time_stamps else "receive_time", receive_buffer_bytes=self.receive_buffer_bytes,
             frames_before_bus_time=self.frames_before_bus_time,
         ))
         g = self.gate

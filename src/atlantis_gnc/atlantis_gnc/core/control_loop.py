@@ -23,11 +23,12 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
 from .guidance import Phase
-from .lqg import ControllerDesign, LqgController, measurement
+from .lqg import ControllerDesign, LqgController, TrackErrorValues, measurement
 from .shapes import FloatArray
 from .turns import turn_rate_command
 
@@ -194,7 +195,8 @@ class ControlLoop:
             status, message = LoopStatus.RESET, f"estimator reset for line {e.line_id}"
             self.active = True
         self.line_id, self.phase = e.line_id, e.phase
-        y = measurement(e, normalized=self.normalized, cross_track_limit_m=self.cross_track_limit_m)
+        # ControlInput is frozen; the protocol only reads the fields
+        y = measurement(cast(TrackErrorValues, e), normalized=self.normalized, cross_track_limit_m=self.cross_track_limit_m)
         result = self.controller.step(y)
         if not math.isfinite(result.rudder_rate_rad_s) or not np.all(np.isfinite(result.x_hat_next)):
             self.reset("non-finite estimate")

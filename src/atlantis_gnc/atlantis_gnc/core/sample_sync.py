@@ -28,6 +28,7 @@ __all__ = ["Sample", "SensorBuffer", "StepInputs", "FixSynchronizer"]
 class Sample:
     stamp_ns: int
     value: tuple[float, ...]
+    unchanged_since_ns: int | None = None  # stamp of the first sample of the run of equal values it ends
 
 
 @dataclass
@@ -55,7 +56,7 @@ class SensorBuffer:
             return False
         if not self.samples or value != self.samples[-1].value:
             self.unchanged_since_ns = stamp_ns
-        self.samples.append(Sample(int(stamp_ns), value))
+        self.samples.append(Sample(int(stamp_ns), value, self.unchanged_since_ns))
         horizon = stamp_ns - round(self.history_s * 1e9)
         while len(self.samples) > 1 and self.samples[0].stamp_ns < horizon:
             self.samples.popleft()
@@ -82,9 +83,10 @@ class SensorBuffer:
             return None, f"{self.name} stale: {age_s:.3f} s old at the fix (limit {self.max_age_s:g} s)"
         if not all(math.isfinite(v) for v in chosen.value):
             return None, f"{self.name} not finite"
-        if (self.frozen_after_s > 0 and self.unchanged_since_ns is not None and chosen is self.samples[-1]
-                and (chosen.stamp_ns - self.unchanged_since_ns) / 1e9 >= self.frozen_after_s):
-            return None, f"{self.name} frozen: unchanged for {(chosen.stamp_ns - self.unchanged_since_ns) / 1e9:.2f} s"
+        # the chosen sample's own run, not the latest one's: the result must not depend on later arrivals
+        since = chosen.unchanged_since_ns
+        if self.frozen_after_s > 0 and since is not None and (chosen.stamp_ns - since) / 1e9 >= self.frozen_after_s:
+            return None, f"{self.name} frozen: unchanged for {(chosen.stamp_ns - since) / 1e9:.2f} s"
         return chosen, ""
 
 
@@ -133,7 +135,7 @@ class FixSynchronizer:
             return []
         self._last_fix_ns = stamp_ns
         self.fixes += 1
-        ready = []
+        ready: list[StepInputs] = []
         if not self.pacer.paces(stamp_ns):
             return ready
         if self.pending is not None:

@@ -5,7 +5,8 @@ Subscribes  /atlantis/gps/fix (sensor_msgs/NavSatFix: paces the step),
             /atlantis/rudder/angle, /atlantis/heading (the course when the boat
             is too slow)
 Publishes   /atlantis/track_error (atlantis_msgs/TrackError), stamped with the
-            fix's time, one per paced fix (valid or not, with the reason)
+            fix's time, one per paced fix (valid or not, with the reason);
+            the same fix again gets the same message again
 Service     /atlantis/set_mission (atlantis_msgs/SetMission)
 
 The step runs when a fix that paces it arrives (atlantis_gnc.core.pacing:
@@ -100,6 +101,8 @@ class LineGuidanceNode(Node):
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.pending_since_ns: int | None = None
         self.sample_wait_timeout_ns = round(p["sample_wait_timeout_s"] * 1e9)
+        self.last_published: TrackError | None = None
+        self.repeats = 0
 
         self.create_subscription(NavSatFix, "/atlantis/gps/fix", self.on_fix, SENSOR_STREAM_QOS)
         self.create_subscription(TwistStamped, "/atlantis/gps/velocity", self.on_velocity, SENSOR_STREAM_QOS)
@@ -112,8 +115,13 @@ class LineGuidanceNode(Node):
     # --- samples in, steps out ---------------------------------------------
 
     def on_fix(self, msg: NavSatFix) -> None:
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        if self.last_published is not None and stamp_ns == stamp_to_ns(self.last_published.header.stamp):
+            self.repeats += 1  # the fix again (a lockstep simulator resending a step): the same answer, no new step
+            self.publisher.publish(self.last_published)
+            return
         ok = msg.status.status >= NavSatStatus.STATUS_FIX
-        for inputs in self.sync.fix(stamp_to_ns(msg.header.stamp), msg.latitude, msg.longitude, ok):
+        for inputs in self.sync.fix(stamp_ns, msg.latitude, msg.longitude, ok):
             self.step(inputs)
         self.pending_since_ns = self.wall.now().nanoseconds if self.sync.pending is not None else None
 
@@ -144,7 +152,8 @@ class LineGuidanceNode(Node):
 
     def step(self, inputs: StepInputs) -> None:
         record, reason = self.compute(inputs)
-        self.publisher.publish(self.to_msg(record, inputs.stamp_ns, reason))
+        self.last_published = self.to_msg(record, inputs.stamp_ns, reason)
+        self.publisher.publish(self.last_published)
 
     def on_set_mission(self, request: SetMission.Request, response: SetMission.Response) -> SetMission.Response:
         try:

@@ -5,8 +5,9 @@ Publishes   /atlantis/rudder/command (atlantis_msgs/RudderCommand), stamped
             with the track error's stamp (the fix it answers)
             /atlantis/controller/state (atlantis_msgs/ControllerState)
 
-Every track error gets exactly one command, except a duplicate or
-out-of-order stamp, which is refused and counted. The per-step logic (hold
+Every track error gets exactly one command; a duplicate or out-of-order
+stamp is refused and counted (the estimator does not step again), and the
+track error just answered, received again, gets the same command again. The per-step logic (hold
 reasons, gaps predicted with the command in force, resets, turns) is
 atlantis_gnc.core.control_loop.ControlLoop; this node only converts. Without
 any track error for `stale_after_s` it sends the hold command; a controller
@@ -71,6 +72,7 @@ class LqgControllerNode(Node):
         )
         self.stale_after_ns = round(p["stale_after_s"] * 1e9)
         self.last_input_ns = self.get_clock().now().nanoseconds
+        self.last_command: RudderCommand | None = None
         self.command_pub = self.create_publisher(RudderCommand, "/atlantis/rudder/command", COMMAND_QOS)
         self.state_pub = self.create_publisher(ControllerState, "/atlantis/controller/state", COMMAND_QOS)
         self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, COMMAND_QOS)
@@ -84,6 +86,9 @@ class LqgControllerNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         decision = self.loop.step(control_input(msg), now_ns)
         if decision is None:
+            if self.last_command is not None and msg.header.stamp == self.last_command.header.stamp:
+                self.command_pub.publish(self.last_command)  # the same track error again: the same answer
+                return
             c = self.loop.counters
             self.get_logger().warning(f"track error stamped {stamp_to_ns(msg.header.stamp) / 1e9:.3f} s refused "
                                       f"(duplicates {c.duplicates}, out of order {c.out_of_order})",
@@ -106,6 +111,7 @@ class LqgControllerNode(Node):
         cmd.header.stamp = stamp
         cmd.mode, cmd.rudder_rate_rad_s, cmd.saturated = int(d.kind), float(d.rudder_rate_rad_s), bool(d.saturated)
         self.command_pub.publish(cmd)
+        self.last_command = cmd
         state = ControllerState()
         state.header.stamp = stamp
         state.kind, state.status, state.status_message = int(self.design.kind), int(d.status), d.message

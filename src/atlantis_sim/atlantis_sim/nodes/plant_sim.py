@@ -17,8 +17,11 @@ line_guidance applies) the plant integrates on until ``fix time +
 command_latency_s`` and then waits until the RudderCommand frame that answers
 that fix (its `stamp_ms`) has reached the actuator, which applies it at
 exactly that time. So the run is the same whatever the machine's load (as in
-ArduPilot/PX4 SITL and Gazebo's lockstep). A command that has not come after
-`lockstep_timeout_s` of wall time is given up on, counted and logged.
+ArduPilot/PX4 SITL and Gazebo's lockstep). While it waits, the step's frames
+go out again every `lockstep_resend_s` (a message lost on the way is made
+good; the nodes answer a repeat with the same message); a command that has
+not come after `lockstep_timeout_s` of wall time is given up on, counted and
+logged.
 Free-running (`lockstep: false`): `speed_factor` times the wall clock, for
 runs against the wall clock (speed_factor 1). Every level of the plant
 (atlantis_sim.core.plant.PlantParameters) is a parameter `plant.<name>`.
@@ -40,7 +43,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Header
 
-from atlantis_can_bridge.core.bus import BusConfig
+from atlantis_can_bridge.core.bus import BusConfig, enlarge_receive_buffer
 from atlantis_can_bridge.core.dbc import CanCodec
 from atlantis_can_bridge.core.rudder_frame import RUDDER_COMMAND, CommandCheck, RudderCommandReceiver, stamp_ms
 from atlantis_gnc.core.geodesy import LocalTangentPlane
@@ -55,7 +58,8 @@ __all__ = ["PlantSimNode", "main", "PARAMETERS", "SIM_MODULES"]
 SIM_MODULES = ("CLOCK", "GPS", "HEADING", "RUDDER_SENSOR", "RUDDER_ACTUATOR", "HULL_SPEED", "ANEMOMETER", "WING")
 """The boat's modules the simulator plays (every one but the GNC computer), and the bus time master."""
 BUS_TIME = "BusTime"
-_START_RESEND_S = 0.25
+_HOLD_MODE = 1
+_RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
 GPS_FIX = "GPS_Position"
 
 PARAMETERS = (
@@ -65,7 +69,8 @@ PARAMETERS = (
     ParameterSpec("gnc_period_s", 0.2, "GNC period, s: a fix at least this (less pace_tolerance_s) after the last pacing fix paces a step (as line_guidance)", 0.01, 2.0, read_only=True),
     ParameterSpec("pace_tolerance_s", 0.05, "tolerance of the pacing rule, s (as line_guidance)", 0.0, 1.0, read_only=True),
     ParameterSpec("command_latency_s", 0.02, "a command acts this long after the fix it answers (lockstep) or after it reached the actuator, s (sim)", 0.0, 0.2, read_only=True),
-    ParameterSpec("lockstep_timeout_s", 2.0, "wall time to wait for a GNC step's command before going on without it (counted), s", 0.05, 60.0, read_only=True),
+    ParameterSpec("lockstep_timeout_s", 10.0, "wall time to wait for a GNC step's command before going on without it (counted), s", 0.05, 600.0, read_only=True),
+    ParameterSpec("lockstep_resend_s", 0.5, "wall time after which a GNC step's frames are sent again while its command has not come, s", 0.01, 60.0, read_only=True),
     ParameterSpec("lockstep_wait_s", 0.002, "longest blocking wait for a frame inside one tick, s (wall); 0 when other nodes share this process", 0.0, 0.1, read_only=True),
     ParameterSpec("tick_budget_s", 0.02, "wall time one tick may integrate before it returns to the executor, s", 0.001, 1.0, read_only=True),
     ParameterSpec("clock_period_s", 0.05, "period of /clock, s (sim); sim-time timers of the other nodes resolve to it", 0.01, 1.0, read_only=True),
@@ -112,6 +117,7 @@ class LockstepStats:
 
     gnc_steps: int = 0
     timeouts: int = 0
+    resends: int = 0
     unmatched_commands: int = 0
     wait_total_s: float = 0.0
     wait_max_s: float = 0.0
@@ -137,6 +143,7 @@ class PlantSimNode(Node):
         )
         self.codec = CanCodec(p["dbc_file"] or None)
         self.bus = BusConfig(p["interface"], p["channel"]).open()
+        enlarge_receive_buffer(self.bus, _RECEIVE_BUFFER_BYTES)  # its own frames wait there while it integrates
         self.command_id = self.codec.frame_id(RUDDER_COMMAND)
         self.receiver = RudderCommandReceiver(self.codec)
         self.actuator = RudderActuator(p["command_latency_s"], p["command_timeout_s"])
@@ -155,8 +162,8 @@ class PlantSimNode(Node):
         self.created_s = time.monotonic()
         self.wired = [_topic_count(item) for item in p["start_after_subscribers"] if item]
         self.started = False
-        self.start_frames: list[tuple[int, bytes]] = []
-        self.handshake_since: float | None = None
+        self.step_frames: dict[int, list[tuple[int, bytes]]] = {}  # stamp_ms -> the frames sent at that fix
+        self.heartbeat_ids = {self.codec.frame_id(n) for n in self.schedule if n.startswith("Heartbeat_")}
         self.last_resend = 0.0
         self.next_truth_s = 0.0
         self.next_clock_s = 0.0
@@ -186,10 +193,13 @@ class PlantSimNode(Node):
             answered = next((fix for fix in self.awaiting if fix[1] == int(signals["stamp_ms"])), None)
             if answered is not None:
                 self.awaiting.remove(answered)
+                self.step_frames.pop(answered[1], None)
                 received_s = answered[0]
                 self.end_wait()
             else:
                 self.stats.unmatched_commands += 1
+                if int(signals["mode"]) != _HOLD_MODE:
+                    return  # a repeat of a command already taken; only a safe hold acts out of step
         self.actuator.command(signals["rudder_rate_rad_s"], int(signals["mode"]), received_s=received_s)
 
     def drain(self, timeout_s: float = 0.0) -> None:
@@ -224,10 +234,7 @@ class PlantSimNode(Node):
         if listening or waited > self.p["start_timeout_s"]:
             self.started = True
             self.get_logger().info(f"starting after {waited:.1f} s with {self.clock_pub.get_subscription_count()} /clock subscribers")
-            heartbeats = {self.codec.frame_id(n) for n in self.schedule if n.startswith("Heartbeat_")}
-            self.start_frames = [f for f in self.send_due(self.time_s) if f[0] not in heartbeats]
-            self.handshake_since = time.monotonic() if self.lockstep else None
-            self.last_resend = time.monotonic()
+            self.send_due(self.time_s)
             self.publish_clock()
         return self.started
 
@@ -242,37 +249,15 @@ class PlantSimNode(Node):
                 self.advance()
             self.publish_clock()
 
-    def handshake(self) -> bool:
-        """True while the first step's command has not come: the start frames are sent again, the same bytes.
-
-        DDS matches endpoints one pair at a time; a fix sent before the bridge has
-        matched line_guidance would be lost, so the first fix is repeated (every
-        0.25 s of wall time, up to `start_timeout_s`) until its command shows the
-        whole chain is wired. The repeats carry the same stamps: the guidance
-        and the controller refuse them as not newer, so the run is unchanged.
-        """
-        if self.handshake_since is None:
-            return False
-        self.drain(self.p["lockstep_wait_s"])
-        if not self.awaiting or self.awaiting[0][0] > 0.0 + 1e-9:
-            self.get_logger().info(f"chain wired: first command after {time.monotonic() - self.handshake_since:.2f} s")
-            self.handshake_since = None
-            return False
-        now = time.monotonic()
-        if now - self.handshake_since > self.p["start_timeout_s"]:
-            self.get_logger().error("no command for the first fix: starting without it")
-            self.handshake_since = None
-            return False
-        if now - self.last_resend >= _START_RESEND_S:
-            self.last_resend = now
-            for frame_id, data in self.start_frames:
-                self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
-        return True
-
     def run_lockstep(self) -> None:
-        """Integrate until blocked on a GNC step's command or out of this tick's wall budget."""
-        if self.handshake():
-            return
+        """Integrate until blocked on a GNC step's command or out of this tick's wall budget.
+
+        While blocked, the step's frames (those sent at the fix's time, the same bytes) go out again every
+        `lockstep_resend_s` of wall time: a message lost anywhere on the way (DDS still matching at start-up,
+        a full buffer on a busy machine) is then made good in well under the timeout. The nodes treat a
+        repeat as a repeat: line_guidance and lqg_controller answer a stamp they have answered with the
+        same message, the estimator does not step again, and the plant takes only the command it waits for.
+        """
         budget_end = time.monotonic() + self.p["tick_budget_s"]
         self.drain()
         while time.monotonic() < budget_end:
@@ -281,17 +266,25 @@ class PlantSimNode(Node):
                 self.advance()
                 continue
             if self.blocked_since is None:
-                self.blocked_since = time.monotonic()
+                self.blocked_since = self.last_resend = time.monotonic()
                 self.publish_clock()
             self.drain(self.p["lockstep_wait_s"])
             if self.blocking_fix() is not fix:
                 continue
-            if time.monotonic() - self.blocked_since > self.p["lockstep_timeout_s"]:
+            now = time.monotonic()
+            limit = self.p["start_timeout_s"] if fix[0] == 0.0 else self.p["lockstep_timeout_s"]
+            if now - self.last_resend >= self.p["lockstep_resend_s"]:
+                self.last_resend = now
+                self.stats.resends += 1
+                for frame_id, data in self.step_frames.get(fix[1], ()):
+                    self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+            if now - self.blocked_since > limit:
                 self.awaiting.popleft()
+                self.step_frames.pop(fix[1], None)
                 self.stats.timeouts += 1
                 self.end_wait()
                 self.get_logger().warning(
-                    f"lockstep: no command for the fix at {fix[0]:.2f} s after {self.p['lockstep_timeout_s']} s "
+                    f"lockstep: no command for the fix at {fix[0]:.2f} s after {limit} s "
                     f"(wall); going on without it ({self.stats.timeouts} so far)")
                 continue
             if self.p["lockstep_wait_s"] == 0.0:
@@ -344,6 +337,8 @@ class PlantSimNode(Node):
             if name == GPS_FIX and self.lockstep and self.pacer.paces(t_ns):
                 self.awaiting.append((t, stamp_ms(t_ns)))
                 self.stats.gnc_steps += 1
+        if self.awaiting and self.awaiting[-1][0] == t:  # a pacing step: keep its frames for a resend
+            self.step_frames[self.awaiting[-1][1]] = [f for f in sent if f[0] not in self.heartbeat_ids]
         return sent
 
     def frame_values(self, name: str, s: SensorReadings, t_ns: int) -> dict[str, float]:
@@ -386,7 +381,7 @@ class PlantSimNode(Node):
         st, r = self.stats, self.receiver
         values = {
             "lockstep": self.lockstep, "sim_time_s": f"{self.time_s:.2f}", "gnc_steps": st.gnc_steps,
-            "timeouts": st.timeouts, "unmatched_commands": st.unmatched_commands,
+            "timeouts": st.timeouts, "resends": st.resends, "unmatched_commands": st.unmatched_commands,
             "wait_mean_ms": f"{1e3 * st.wait_total_s / max(st.gnc_steps, 1):.3f}", "wait_max_ms": f"{1e3 * st.wait_max_s:.3f}",
             "commands_accepted": r.accepted, "refused_checksum": r.refused_checksum,
             "refused_repeated_counter": r.refused_repeated, "refused_undecodable": r.refused_undecodable,

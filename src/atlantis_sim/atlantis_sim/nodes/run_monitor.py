@@ -115,6 +115,8 @@ class RunMonitor(Node):
 
     def on_track_error(self, msg: TrackError) -> None:
         t = stamp_to_ns(msg.header.stamp) / 1e9
+        if self.track and t <= self.track[-1].time_s:
+            return  # a repeat (the lockstep simulator resent a step)
         self.track.append(TrackSample(t, bool(msg.valid), int(msg.phase), int(msg.line_id), float(msg.cross_track_m)))
         self.seen_tracking |= bool(msg.valid) and msg.phase == TRACKING
         if self.seen_tracking and msg.phase == TrackError.PHASE_DONE and not self.mission_done:
@@ -125,6 +127,8 @@ class RunMonitor(Node):
                                       msg.longitude_deg, msg.course_rad, msg.water_speed_mps, msg.wind_speed_mps))
 
     def on_command(self, msg: RudderCommand) -> None:
+        if self.commands and stamp_to_ns(msg.header.stamp) / 1e9 == self.commands[-1][0]:
+            return  # a repeat
         self.commands.append((stamp_to_ns(msg.header.stamp) / 1e9, int(msg.mode), float(msg.rudder_rate_rad_s)))
 
     def on_state(self, msg: ControllerState) -> None:
