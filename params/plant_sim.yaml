@@ -12,7 +12,7 @@
     lockstep_resend_s: 0.5       # s (wall), the step's frames go out again while its command has not come
     lockstep_wait_s: 0.002       # s (wall), one blocking wait for a frame inside a tick (0 in sim_with_bridge)
     tick_budget_s: 0.02          # s (wall), integration per tick before returning to the executor
-    clock_period_s: 0.05         # s (sim), period of /clock (sim-time timers resolve to it; also sent at each GNC step)
+    clock_period_s: 0.1          # s (sim), period of /clock (sim-time timers resolve to it; also sent at each GNC step)
     diagnostics_period_s: 1.0    # s (sim)
     interface: virtual           # python-can interface of the simulated bus (udp_multicast across processes)
     channel: atlantis

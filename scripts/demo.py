@@ -116,8 +116,8 @@ def main(argv: list[str] | None = None) -> int:
         text.append(
             f"{name}: STE mean {entry['cross_track_mean_m']:+.3f} m, std {entry['cross_track_std_m']:.3f} m; "
             f"TSE mean {entry['true_cross_track_mean_m']:+.3f} m, std {entry['true_cross_track_std_m']:.3f} m; "
-            f"speed {entry['speed_min_mps']:.1f}-{entry['speed_max_mps']:.1f} m/s; {entry['pace']} at "
-            f"{entry['real_time_factor']:.1f}x, {entry['lockstep_timeouts']} lockstep timeouts, "
+            f"speed {entry['speed_min_mps']:.1f}-{entry['speed_max_mps']:.1f} m/s; {entry['pace']}, "
+            f"{entry['lockstep_timeouts']} lockstep timeouts, "
             f"{entry['warn_diagnostics_while_tracking']} WARN/STALE diagnostics and "
             f"{entry['safe_holds_while_tracking']} safe holds while tracking"
             + (f"; wind {entry['wind_min_mps']:.1f}-{entry['wind_max_mps']:.1f} m/s "
@@ -127,9 +127,15 @@ def main(argv: list[str] | None = None) -> int:
     for label, values in comparison["cross_track_std_m"].items():
         text.append(f"{label}: STE std by speed " + ", ".join(
             f"{v:g} m/s {'unstable' if s == float('inf') else f'{s:.3f} m'}" for v, s in zip(comparison["speeds_mps"], values, strict=True)))
-    text.append(f"total {summary['total_wall_s']:.0f} s; figures in {out / 'figures'}")
+    text.append(f"figures in {out / 'figures'}")
+    # summary.txt holds only what the runs computed: in lockstep it is the same on a busy machine as on an
+    # idle one. How long it took goes beside it.
     (out / "summary.txt").write_text("\n".join(text) + "\n")
-    for line in text:
+    timing = (f"total {summary['total_wall_s']:.0f} s wall; closed loops at " + ", ".join(
+        f"{name} {entry['real_time_factor']:.1f}x" for name, entry in (("trolling", trolling), ("wing", wing)))
+        + " real time")
+    (out / "timing.txt").write_text(timing + "\n")
+    for line in [*text, timing]:
         w.say(line)
     ok = all(isinstance(entry[k], float) for entry in (trolling, wing) for k in SCORE_KEYS)
     return 0 if ok else 1

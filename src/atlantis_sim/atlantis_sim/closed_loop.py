@@ -12,6 +12,7 @@ failure too) and scores the run (STE from the GPS, TSE from the true state).
 from __future__ import annotations
 
 import enum
+import itertools
 import math
 import os
 import time
@@ -116,8 +117,23 @@ def _recorded_topics(run: SimRun, params_dir: Path) -> set[str]:
     return {str(t) for t in data["/**/recorder"]["ros__parameters"]["topics"]}
 
 
+_runs = itertools.count()
+
+
+def run_domain(base: int) -> int:
+    """A DDS domain of its own for each run of this process: `base`, then base + 1, ... (wrapping within 1-100).
+
+    A node that has just stopped stays in the other participants' discovery
+    caches for a while; in the same domain the next run's simulator would
+    count those dead endpoints as wired and start before its own graph is
+    matched (seen: a scorer that missed the first 45 s of a run).
+    """
+    return 1 + (base - 1 + next(_runs)) % 100 if base > 0 else 1 + next(_runs) % 100
+
+
 def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | None = None) -> ClosedLoopRun:
-    """Start the graph, run until `duration_s` of sim time (or the mission's end), stop it, score it."""
+    """Start the graph in a DDS domain of its own (:func:`run_domain`), run until `duration_s` of sim time (or the
+    mission's end), stop it, score it."""
     if run.can_interface == "udp_multicast" and os.environ.get("ATLANTIS_NETNS") != "private":
         raise GraphError("udp_multicast CAN traffic must stay inside a private network namespace; "
                          "run through scripts/atlantis.py (make demo / make test)")
@@ -125,8 +141,8 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
     if run.driver is Driver.CONTROLLER and run.controller_file is None:
         raise GraphError("a controller run needs a controller file")
     env = dict(os.environ)
-    if domain_id is not None:
-        env["ROS_DOMAIN_ID"] = str(domain_id)
+    base = int(env.get("ROS_DOMAIN_ID", "0")) if domain_id is None else domain_id
+    env["ROS_DOMAIN_ID"] = str(run_domain(base))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     can = {"interface": run.can_interface, "channel": run.can_channel}
     origin = {"origin_latitude_deg": run.lines[0].start_latitude_deg, "origin_longitude_deg": run.lines[0].start_longitude_deg}

@@ -27,6 +27,7 @@ published.
 from __future__ import annotations
 
 import math
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -106,6 +107,7 @@ SENSOR_TOPICS = {
 _HEARTBEAT_PREFIX = "Heartbeat_"
 _SELF_MODULE = "GNC"
 _BUS_TIME = "BusTime"
+_GIL_SWITCH_INTERVAL_S = 0.0005
 _CLOCK_MODULE = "CLOCK"
 STAMP_SOURCES = ("auto", "receive_time", "bus_time")
 
@@ -156,6 +158,9 @@ class CanBridgeNode(Node):
         self.create_timer(p["diagnostics_period_s"], self.on_diagnostics)
 
         self.stopping = threading.Event()
+        # Two Python threads share the GIL: with the default 5 ms switch interval a command waits up to that long
+        # behind a burst of frames; at 0.5 ms the executor thread gets it within a frame or two.
+        sys.setswitchinterval(_GIL_SWITCH_INTERVAL_S)
         self.receiver = threading.Thread(target=self.receive_loop, name="can_receive", daemon=True)
         self.receiver.start()
         self.get_logger().info(f"CAN bridge on {self.bus_config.describe()} with {self.codec.path.name}")

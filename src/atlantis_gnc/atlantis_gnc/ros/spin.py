@@ -9,6 +9,7 @@ import threading
 from collections.abc import Callable, Sequence
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -58,7 +59,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | Non
         try:
             for factory in factories:
                 nodes.append(factory())
-        except (ValueError, OSError) as exc:
+        except (ValueError, OSError, ParameterException) as exc:  # a bad parameter or file: one clean line
             print(f"error: {exc}", file=sys.stderr, flush=True)
             return 2
         executor = make_executor()

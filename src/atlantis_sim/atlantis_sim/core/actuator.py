@@ -10,6 +10,7 @@ slews at that rate until the next one. Without a valid frame for
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -40,7 +41,8 @@ class RudderActuator:
     def command(self, rudder_rate_rad_s: float, mode: int, *, received_s: float) -> None:
         """A valid frame that reached the actuator at sim time `received_s`."""
         rate = 0.0 if int(mode) == _HOLD_MODE or not math.isfinite(rudder_rate_rad_s) else float(rudder_rate_rad_s)
-        self.pending.append((received_s + self.latency_s, rate))
+        # in effect-time order (lockstep applies a late answer at its fix's time, before frames that came meanwhile)
+        bisect.insort(self.pending, (received_s + self.latency_s, rate), key=lambda p: p[0])
 
     def rate_at(self, time_s: float) -> float:
         """The rate the rudder slews at from `time_s` on (for the integration step that starts there)."""

@@ -70,10 +70,10 @@ PARAMETERS = (
     ParameterSpec("pace_tolerance_s", 0.05, "tolerance of the pacing rule, s (as line_guidance)", 0.0, 1.0, read_only=True),
     ParameterSpec("command_latency_s", 0.02, "a command acts this long after the fix it answers (lockstep) or after it reached the actuator, s (sim)", 0.0, 0.2, read_only=True),
     ParameterSpec("lockstep_timeout_s", 10.0, "wall time to wait for a GNC step's command before going on without it (counted), s", 0.05, 600.0, read_only=True),
-    ParameterSpec("lockstep_resend_s", 0.5, "wall time after which a GNC step's frames are sent again while its command has not come, s", 0.01, 60.0, read_only=True),
+    ParameterSpec("lockstep_resend_s", 0.5, "wall time after which a GNC step's frames are sent again while its command has not come, s", 0.001, 60.0, read_only=True),
     ParameterSpec("lockstep_wait_s", 0.002, "longest blocking wait for a frame inside one tick, s (wall); 0 when other nodes share this process", 0.0, 0.1, read_only=True),
     ParameterSpec("tick_budget_s", 0.02, "wall time one tick may integrate before it returns to the executor, s", 0.001, 1.0, read_only=True),
-    ParameterSpec("clock_period_s", 0.05, "period of /clock, s (sim); sim-time timers of the other nodes resolve to it", 0.01, 1.0, read_only=True),
+    ParameterSpec("clock_period_s", 0.1, "period of /clock, s (sim); sim-time timers of the other nodes resolve to it", 0.01, 1.0, read_only=True),
     ParameterSpec("diagnostics_period_s", 1.0, "period of the simulator's /diagnostics, s (sim)", 0.1, 60.0, read_only=True),
     ParameterSpec("interface", "virtual", "python-can interface of the simulated bus", read_only=True),
     ParameterSpec("channel", "atlantis", "python-can channel of the simulated bus", read_only=True),
@@ -118,6 +118,7 @@ class LockstepStats:
     gnc_steps: int = 0
     timeouts: int = 0
     resends: int = 0
+    repeats: int = 0
     unmatched_commands: int = 0
     wait_total_s: float = 0.0
     wait_max_s: float = 0.0
@@ -165,6 +166,7 @@ class PlantSimNode(Node):
         self.step_frames: dict[int, list[tuple[int, bytes]]] = {}  # stamp_ms -> the frames sent at that fix
         self.heartbeat_ids = {self.codec.frame_id(n) for n in self.schedule if n.startswith("Heartbeat_")}
         self.last_resend = 0.0
+        self.answered: deque[int] = deque(maxlen=16)  # stamp_ms of the last steps whose command came
         self.next_truth_s = 0.0
         self.next_clock_s = 0.0
         self.next_diagnostics_s = 0.0
@@ -194,12 +196,16 @@ class PlantSimNode(Node):
             if answered is not None:
                 self.awaiting.remove(answered)
                 self.step_frames.pop(answered[1], None)
+                self.answered.append(answered[1])
                 received_s = answered[0]
                 self.end_wait()
+            elif int(signals["stamp_ms"]) in self.answered:
+                self.stats.repeats += 1
+                return  # the answer to a step already taken, again (a resend crossed it)
             else:
                 self.stats.unmatched_commands += 1
                 if int(signals["mode"]) != _HOLD_MODE:
-                    return  # a repeat of a command already taken; only a safe hold acts out of step
+                    return  # late for a step given up on; only a safe hold (the bridge's) acts out of step
         self.actuator.command(signals["rudder_rate_rad_s"], int(signals["mode"]), received_s=received_s)
 
     def drain(self, timeout_s: float = 0.0) -> None:
@@ -247,7 +253,6 @@ class PlantSimNode(Node):
             self.drain()
             for _ in range(self.steps_due()):
                 self.advance()
-            self.publish_clock()
 
     def run_lockstep(self) -> None:
         """Integrate until blocked on a GNC step's command or out of this tick's wall budget.
@@ -307,7 +312,7 @@ class PlantSimNode(Node):
         if t + 1e-9 >= self.next_truth_s:
             self.next_truth_s += self.p["true_state_period_s"]
             self.truth_pub.publish(self.true_state(state, ns_to_stamp(round(t * 1e9))))
-        if self.lockstep and t + 1e-9 >= self.next_clock_s:
+        if t + 1e-9 >= self.next_clock_s:
             self.publish_clock()
         if t + 1e-9 >= self.next_diagnostics_s:
             self.next_diagnostics_s += self.p["diagnostics_period_s"]
@@ -381,7 +386,8 @@ class PlantSimNode(Node):
         st, r = self.stats, self.receiver
         values = {
             "lockstep": self.lockstep, "sim_time_s": f"{self.time_s:.2f}", "gnc_steps": st.gnc_steps,
-            "timeouts": st.timeouts, "resends": st.resends, "unmatched_commands": st.unmatched_commands,
+            "timeouts": st.timeouts, "resends": st.resends, "repeated_commands": st.repeats,
+            "unmatched_commands": st.unmatched_commands,
             "wait_mean_ms": f"{1e3 * st.wait_total_s / max(st.gnc_steps, 1):.3f}", "wait_max_ms": f"{1e3 * st.wait_max_s:.3f}",
             "commands_accepted": r.accepted, "refused_checksum": r.refused_checksum,
             "refused_repeated_counter": r.refused_repeated, "refused_undecodable": r.refused_undecodable,

@@ -79,9 +79,13 @@ class RunSamples:
                 held += counts[-1] - counts[0]
         return held
 
+    def simulator_counts(self) -> dict[str, str]:
+        """The simulator's last lockstep status (gnc_steps, timeouts, resends, ... as text); {} before any."""
+        statuses = [d for d in self.diagnostics if d.name == "plant_sim: lockstep"]
+        return statuses[-1].values if statuses else {}
+
     def lockstep_timeouts(self) -> int:
-        counts = [int(d.values.get("timeouts", "0")) for d in self.diagnostics if d.name == "plant_sim: lockstep"]
-        return max(counts, default=0)
+        return int(self.simulator_counts().get("timeouts", "0"))
 
 
 class RunMonitor(Node):
@@ -148,11 +152,13 @@ class RunMonitor(Node):
         return duration_s
 
     def complete_until(self, duration_s: float, *, stop_when_done: bool) -> bool:
-        """True once every track error and true state up to the run's end has arrived."""
+        """True once every track error, true state and command up to the run's end has arrived."""
         end = self.end_s(duration_s, stop_when_done=stop_when_done)
         if self.sim_time_s < end:
             return False
-        return (bool(self.track) and self.track[-1].time_s >= end and bool(self.truth) and self.truth[-1].time_s >= end)
+        latest = [self.track[-1].time_s if self.track else -math.inf, self.truth[-1].time_s if self.truth else -math.inf,
+                  self.commands[-1][0] if self.commands else -math.inf]
+        return min(latest) >= end
 
     @property
     def samples(self) -> RunSamples:
