@@ -19,6 +19,7 @@
 /**/line_guidance:
   ros__parameters:
     use_sim_time: true
+    sample_wait_timeout_s: 5.0   # s (wall): in lockstep every sample comes; only a quiet sensor waits this long
 /**/lqg_controller:
   ros__parameters:
     use_sim_time: true

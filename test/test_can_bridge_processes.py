@@ -16,9 +16,10 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from atlantis_can_bridge.core.dbc import CanCodec
+from atlantis_can_bridge.core.rudder_frame import CommandCheck, RudderCommandReceiver, stamp_ms
 from atlantis_can_bridge.tools.frame_generator import sequence_of
 from atlantis_gnc.graph import NodeSpec, executable_path, node_graph
-from atlantis_gnc.ros import COMMAND_QOS
+from atlantis_gnc.ros import COMMAND_QOS, stamp_to_ns
 from atlantis_msgs.msg import Heading, RudderCommand
 from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP
 
@@ -59,15 +60,20 @@ def test_bridge_process_decodes_a_generator_process_and_sends_commands(e2e_env, 
             assert sorted(set(sequence)) == list(range(1000))  # each numbered frame published once, exactly
             bus = can.Bus(interface="udp_multicast", channel=UDP_MULTICAST_GROUP)  # after the generator's burst
             commands.publish(_command(probe, math.nan))
-            commands.publish(_command(probe, 0.25))
-            deadline, got = time.monotonic() + 5.0, []
+            command = _command(probe, 0.25)
+            commands.publish(command)
+            deadline, got, receiver = time.monotonic() + 5.0, [], RudderCommandReceiver(codec)
             while time.monotonic() < deadline and not any(f["mode"] == 0 for f in got):
                 executor.spin_once(timeout_sec=0.01)
                 while (msg := bus.recv(timeout=0.0)) is not None:
                     if msg.arbitration_id == codec.frame_id("RudderCommand"):
-                        got.append(codec.decode(msg.arbitration_id, bytes(msg.data)).signals)
+                        assert len(msg.data) == 8
+                        verdict, signals = receiver.check(msg.arbitration_id, bytes(msg.data))
+                        assert verdict is CommandCheck.VALID  # the actuator's check: CRC-8 right, counter advanced
+                        got.append(signals)
             control = [f for f in got if f["mode"] == 0]
             assert control and control[0]["rudder_rate_rad_s"] == pytest.approx(0.25, abs=1e-4)
+            assert control[0]["stamp_ms"] == stamp_ms(stamp_to_ns(command.header.stamp))
             assert all(math.isfinite(f["rudder_rate_rad_s"]) for f in got)
             diagnostics.clear()
             spin_until(lambda: diagnostics)

@@ -1,44 +1,75 @@
-"""The lqg_controller node in-process, on real rclpy and DDS: safe commands on bad input."""
+"""The lqg_controller node in-process, on real rclpy and DDS: commands by stamp, holds, gaps, refused stamps.
+
+Two controller files: the kinematic LQR, and an LQG designed on a model the
+identification core identified from a short simulated pilot pass (as the boat's
+controller is made), for the estimator paths (prediction through a gap or a
+hold).
+"""
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import time
 
+import numpy as np
 import pytest
+from conftest import ROOT
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
+from atlantis_gnc.core.identification import identify
 from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
-from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_controller
+from atlantis_gnc.core.lqg import ControllerKind, LqgController, design_controller, measurement, save_controller
+from atlantis_gnc.core.normalization import Normalization
 from atlantis_gnc.nodes.lqg_controller import LqgControllerNode
-from atlantis_gnc.ros import COMMAND_QOS, ns_to_stamp
-from atlantis_msgs.msg import RudderCommand, TrackError
+from atlantis_gnc.ros import COMMAND_QOS, ns_to_stamp, stamp_to_ns
+from atlantis_msgs.msg import ControllerState, RudderCommand, TrackError
+
+RATE_MAX = math.radians(25)
+PERIOD_NS = 200_000_000
 
 
-@pytest.fixture
-def controller_file(tmp_path):
-    model = discretize(normalized_kinematic_model())
-    design = design_controller(model, cross_track_max=0.15, rudder_rate_max_rad_s=math.radians(25),
-                               kind=ControllerKind.KINEMATIC_LQR)
-    return save_controller(tmp_path / "controller.yaml", design)
+def _gnc_systems():
+    spec = importlib.util.spec_from_file_location("gnc_systems", ROOT / "src" / "atlantis_gnc" / "test" / "gnc_systems.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def lqg_file(tmp_path_factory):
+    """An LQG on a 4th-order model identified from one 150 m simulated pilot pass (seeded, a few seconds)."""
+    records = _gnc_systems().pilot_records(speeds_mps=(2.5,), passes_per_speed=1, length_m=150.0, seed=1)
+    model = identify(records, p=20, order=4, normalization=Normalization.EXACT, refine_gain=False).model
+    design = design_controller(model, cross_track_max=0.15, rudder_rate_max_rad_s=RATE_MAX)
+    return save_controller(tmp_path_factory.mktemp("lqg") / "controller.yaml", design)
+
+
+@pytest.fixture(scope="module")
+def kinematic_file(tmp_path_factory):
+    design = design_controller(discretize(normalized_kinematic_model()), cross_track_max=0.15,
+                               rudder_rate_max_rad_s=RATE_MAX, kind=ControllerKind.KINEMATIC_LQR)
+    return save_controller(tmp_path_factory.mktemp("kinematic") / "controller.yaml", design)
 
 
 class Harness:
-    def __init__(self, context, controller_file):
-        self.node = LqgControllerNode(
-            context=context, parameter_overrides=[Parameter("controller_file", value=str(controller_file))]
-        )
+    def __init__(self, context, controller_file, **overrides):
+        params = {"controller_file": str(controller_file), **overrides}
+        self.node = LqgControllerNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
         self.probe = Node("probe", context=context)
         self.commands: list[RudderCommand] = []
+        self.states: list[ControllerState] = []
         self.probe.create_subscription(RudderCommand, "/atlantis/rudder/command", self.commands.append, COMMAND_QOS)
+        self.probe.create_subscription(ControllerState, "/atlantis/controller/state", self.states.append, COMMAND_QOS)
         self.pub = self.probe.create_publisher(TrackError, "/atlantis/track_error", COMMAND_QOS)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.executor.add_node(self.probe)
-        self.spin_until(lambda: self.pub.get_subscription_count() > 0)
+        self.spin_until(lambda: self.pub.get_subscription_count() > 0 and self.node.command_pub.get_subscription_count() > 0
+                        and self.node.state_pub.get_subscription_count() > 0)
 
     def spin_until(self, condition, timeout_s=10.0):
         deadline = time.monotonic() + timeout_s
@@ -47,15 +78,28 @@ class Harness:
                 raise AssertionError("timed out waiting on the node")
             self.executor.spin_once(timeout_sec=0.02)
 
-    def send(self, **fields) -> RudderCommand:
+    def now_ns(self) -> int:
+        return self.node.get_clock().now().nanoseconds
+
+    def track_error(self, stamp_ns: int | None = None, **fields) -> TrackError:
         msg = TrackError(valid=True, phase=TrackError.PHASE_TRACKING, line_id=1, normalization=TrackError.NORMALIZATION_EXACT)
-        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.stamp = ns_to_stamp(self.now_ns() if stamp_ns is None else stamp_ns)
         for key, value in fields.items():
             setattr(msg, key, value)
-        before = len(self.commands)
+        return msg
+
+    def publish(self, msg: TrackError) -> None:
         self.pub.publish(msg)
-        self.spin_until(lambda: any(c.header.stamp == msg.header.stamp for c in self.commands[before:]))
-        return next(c for c in self.commands[before:] if c.header.stamp == msg.header.stamp)
+
+    def send(self, stamp_ns: int | None = None, **fields) -> tuple[RudderCommand, ControllerState]:
+        """One track error; its command and controller state (both stamped with the track error's stamp)."""
+        msg = self.track_error(stamp_ns, **fields)
+        before_c, before_s = len(self.commands), len(self.states)
+        self.pub.publish(msg)
+        self.spin_until(lambda: any(c.header.stamp == msg.header.stamp for c in self.commands[before_c:])
+                        and any(s.header.stamp == msg.header.stamp for s in self.states[before_s:]))
+        return (next(c for c in self.commands[before_c:] if c.header.stamp == msg.header.stamp),
+                next(s for s in self.states[before_s:] if s.header.stamp == msg.header.stamp))
 
     def close(self):
         self.executor.shutdown()
@@ -63,56 +107,172 @@ class Harness:
         self.probe.destroy_node()
 
 
-@pytest.fixture
-def harness(ros_context, controller_file):
-    h = Harness(ros_context, controller_file)
+@pytest.fixture(params=["kinematic", "lqg"])
+def harness(request, ros_context):
+    h = Harness(ros_context, request.getfixturevalue(f"{request.param}_file"))
     yield h
     h.close()
 
 
-def test_valid_track_error_gives_a_bounded_control_command(harness):
-    cmd = harness.send(cross_track_normalized=0.5, azimuth_error_normalized=0.0, rudder_angle_rad=0.0)
-    assert cmd.mode == RudderCommand.MODE_CONTROL
+@pytest.fixture
+def lqg(ros_context, lqg_file):
+    """The LQG node with a long stale limit, so that no watchdog hold can come between the test's track errors."""
+    h = Harness(ros_context, lqg_file, stale_after_s=10.0)
+    yield h
+    h.close()
+
+
+def y_of(msg: TrackError) -> np.ndarray:
+    return measurement(msg, normalized=True, cross_track_limit_m=5.0)
+
+
+def test_a_valid_track_error_gives_a_bounded_control_command_stamped_with_its_stamp(harness):
+    cmd, state = harness.send(cross_track_normalized=0.5, azimuth_error_normalized=0.0, rudder_angle_rad=0.0)
+    assert state.status == ControllerState.STATUS_RESET and state.status_message == "estimator reset for line 1"
+    if harness.node.design.kind is ControllerKind.LQG:  # the predictor form answers the first one from x_hat = 0
+        assert cmd.rudder_rate_rad_s == 0.0
+    else:
+        assert cmd.rudder_rate_rad_s < 0
+    cmd, state = harness.send(cross_track_normalized=0.5, azimuth_error_normalized=0.0, rudder_angle_rad=0.0)
+    assert cmd.mode == RudderCommand.MODE_CONTROL and state.status == ControllerState.STATUS_ACTIVE
     assert math.isfinite(cmd.rudder_rate_rad_s) and cmd.rudder_rate_rad_s < 0  # steer back to starboard
-    assert abs(cmd.rudder_rate_rad_s) <= math.radians(25) + 1e-12
+    assert abs(cmd.rudder_rate_rad_s) <= RATE_MAX + 1e-12
+    assert state.rudder_rate_command_rad_s == cmd.rudder_rate_rad_s
+    assert state.kind == int(harness.node.design.kind)
 
 
 @pytest.mark.parametrize(
-    "fields",
+    "fields, reason",
     [
-        {"valid": False},
-        {"cross_track_normalized": float("nan")},
-        {"rudder_angle_rad": float("inf")},
-        {"normalization": TrackError.NORMALIZATION_PAPER},
+        ({"valid": False, "invalid_reason": "rudder angle frozen: unchanged for 2.10 s"},
+         "track error invalid: rudder angle frozen: unchanged for 2.10 s"),
+        ({"cross_track_normalized": float("nan")}, "track error has non-finite values"),
+        ({"rudder_angle_rad": float("inf")}, "track error has non-finite values"),
+        ({"normalization": TrackError.NORMALIZATION_PAPER}, "track error normalization 2, the controller's model expects 1"),
+        ({"phase": TrackError.PHASE_DONE}, "mission done or none given"),
+        ({"phase": 7}, "track error invalid: unknown phase 7"),
     ],
-    ids=["invalid", "nan", "inf", "wrong-normalization"],
+    ids=["invalid", "nan", "inf", "wrong-normalization", "done", "unknown-phase"],
 )
-def test_bad_track_error_gives_the_hold_command(harness, fields):
-    cmd = harness.send(**fields)
+def test_a_bad_track_error_gives_the_hold_command_with_the_reason(harness, fields, reason):
+    cmd, state = harness.send(**fields)
     assert cmd.mode == RudderCommand.MODE_HOLD and cmd.rudder_rate_rad_s == 0.0
+    assert state.status == ControllerState.STATUS_HOLD and state.status_message == reason
 
 
-def test_stale_track_error_gives_the_hold_command(harness):
-    cmd = harness.send(cross_track_normalized=0.5)
+def test_a_stale_track_error_gives_the_hold_command(harness):
+    two_seconds_ago = ns_to_stamp(harness.now_ns() - 2_000_000_000)  # (an older stamp than the last would be refused)
+    cmd, state = harness.send(cross_track_normalized=0.5, header=Header(stamp=two_seconds_ago))
+    assert cmd.mode == RudderCommand.MODE_HOLD and cmd.rudder_rate_rad_s == 0.0
+    assert state.status_message.startswith("track error stale by ")
+    cmd, _ = harness.send(cross_track_normalized=0.5)
     assert cmd.mode == RudderCommand.MODE_CONTROL
-    two_seconds_ago = ns_to_stamp(harness.node.get_clock().now().nanoseconds - 2_000_000_000)
-    cmd = harness.send(cross_track_normalized=0.5, header=Header(stamp=two_seconds_ago))
-    assert cmd.mode == RudderCommand.MODE_HOLD
 
 
-def test_bad_controller_file_stops_the_node_with_a_clear_message(ros_context, tmp_path):
+def test_far_off_the_line_the_cross_track_is_clipped_before_the_controller(harness):
+    limit = harness.node.loop.cross_track_limit_m
+    _, state = harness.send(cross_track_m=limit / 2, cross_track_normalized=limit / 8, azimuth_error_normalized=0.1,
+                            rudder_angle_rad=0.05)
+    assert list(state.measurement) == pytest.approx([limit / 8, 0.1, 0.05])
+    _, state = harness.send(cross_track_m=40.0, cross_track_normalized=10.0, azimuth_error_normalized=0.1,
+                            rudder_angle_rad=0.05)
+    assert list(state.measurement) == pytest.approx([10.0 * limit / 40.0, 0.1, 0.05])
+    _, state = harness.send(cross_track_m=-40.0, cross_track_normalized=-10.0)
+    assert state.measurement[0] == pytest.approx(-10.0 * limit / 40.0)
+
+
+def test_the_lqg_path_matches_the_controller_driven_by_hand(lqg):
+    by_hand = LqgController(lqg.node.design)
+    rng = np.random.default_rng(4)
+    t0 = lqg.now_ns()
+    for k in range(6):
+        msg = lqg.track_error(t0 + k * PERIOD_NS, cross_track_normalized=float(rng.normal(0, 0.05)),
+                              azimuth_error_normalized=float(rng.normal(0, 0.02)), rudder_angle_rad=float(rng.normal(0, 0.05)))
+        cmd, state = lqg.send(stamp_to_ns(msg.header.stamp), cross_track_normalized=msg.cross_track_normalized,
+                              azimuth_error_normalized=msg.azimuth_error_normalized, rudder_angle_rad=msg.rudder_angle_rad)
+        expected = by_hand.step(y_of(msg))
+        assert cmd.rudder_rate_rad_s == pytest.approx(expected.rudder_rate_rad_s, rel=1e-12, abs=1e-15)
+        assert list(state.state_estimate) == pytest.approx(by_hand.x_hat.tolist(), rel=1e-12, abs=1e-15)
+        assert state.status == (ControllerState.STATUS_RESET if k == 0 else ControllerState.STATUS_ACTIVE)
+    assert state.kind == ControllerState.KIND_LQG and len(state.state_estimate) == 4
+
+
+def test_hold_then_resume_predicts_the_held_period_with_the_hold(lqg):
+    by_hand = LqgController(lqg.node.design)
+    t0 = lqg.now_ns()
+    first = lqg.track_error(t0, cross_track_normalized=0.05, azimuth_error_normalized=0.01, rudder_angle_rad=0.02)
+    lqg.send(t0, cross_track_normalized=0.05, azimuth_error_normalized=0.01, rudder_angle_rad=0.02)
+    by_hand.step(y_of(first))
+    cmd, state = lqg.send(t0 + PERIOD_NS, valid=False, invalid_reason="GPS reports no fix")
+    assert cmd.mode == RudderCommand.MODE_HOLD and state.status_message == "track error invalid: GPS reports no fix"
+    by_hand.predict(0.0)
+    third = lqg.track_error(t0 + 2 * PERIOD_NS, cross_track_normalized=0.04, azimuth_error_normalized=0.01, rudder_angle_rad=0.0)
+    cmd, state = lqg.send(t0 + 2 * PERIOD_NS, cross_track_normalized=0.04, azimuth_error_normalized=0.01, rudder_angle_rad=0.0)
+    expected = by_hand.step(y_of(third))
+    assert cmd.mode == RudderCommand.MODE_CONTROL and state.status == ControllerState.STATUS_ACTIVE
+    assert list(state.state_estimate) == pytest.approx(by_hand.x_hat.tolist(), rel=1e-12, abs=1e-15)
+    assert cmd.rudder_rate_rad_s == pytest.approx(expected.rudder_rate_rad_s, rel=1e-12, abs=1e-15)
+    c = lqg.node.loop.counters
+    assert (c.holds, c.predicted_periods, c.hold_reasons) == (1, 1, {"track error invalid": 1})
+
+
+def test_a_gap_is_predicted_with_the_command_in_force(lqg):
+    """Stamps 0.6 s apart: two periods without a measurement, predicted with the last command (the actuator keeps it 0.5 s)."""
+    by_hand = LqgController(lqg.node.design)
+    t0 = lqg.now_ns()
+    values = [dict(cross_track_normalized=0.06, azimuth_error_normalized=0.0, rudder_angle_rad=0.0),
+              dict(cross_track_normalized=0.05, azimuth_error_normalized=-0.01, rudder_angle_rad=-0.01),
+              dict(cross_track_normalized=0.03, azimuth_error_normalized=-0.02, rudder_angle_rad=-0.03)]
+    stamps = [t0, t0 + PERIOD_NS, t0 + 4 * PERIOD_NS]
+    for stamp, v in zip(stamps[:2], values[:2], strict=True):
+        cmd, _ = lqg.send(stamp, **v)
+        sent = by_hand.step(y_of(lqg.track_error(stamp, **v))).rudder_rate_rad_s
+        assert cmd.rudder_rate_rad_s == pytest.approx(sent, rel=1e-12, abs=1e-15)
+    assert sent != 0.0
+    cmd, state = lqg.send(stamps[2], **values[2])
+    by_hand.predict(sent)
+    by_hand.predict(sent)
+    expected = by_hand.step(y_of(lqg.track_error(stamps[2], **values[2])))
+    assert stamp_to_ns(cmd.header.stamp) == stamps[2] and state.status == ControllerState.STATUS_ACTIVE
+    assert list(state.state_estimate) == pytest.approx(by_hand.x_hat.tolist(), rel=1e-12, abs=1e-15)
+    assert cmd.rudder_rate_rad_s == pytest.approx(expected.rudder_rate_rad_s, rel=1e-12, abs=1e-15)
+    c = lqg.node.loop.counters
+    assert (c.gaps, c.predicted_periods, c.steps) == (1, 2, 3)
+
+
+def test_a_duplicate_stamp_gets_no_new_step_and_an_older_one_no_command(lqg):
+    """The track error just answered, again, gets the same command again (the lockstep handshake repeats a
+    step); the estimator does not step again. An older stamp gets nothing."""
+    t0 = lqg.now_ns()
+    lqg.send(t0, cross_track_normalized=0.05)
+    first, state = lqg.send(t0 + PERIOD_NS, cross_track_normalized=0.05)
+    x_hat = list(state.state_estimate)
+    states_before = len(lqg.states)
+    lqg.publish(lqg.track_error(t0 + PERIOD_NS, cross_track_normalized=0.5))  # the same stamp again, other values
+    lqg.publish(lqg.track_error(t0, cross_track_normalized=0.5))  # an older one
+    cmd, state = lqg.send(t0 + 2 * PERIOD_NS, cross_track_normalized=0.05)  # reliable, in order: those came first
+    answered = [stamp_to_ns(c.header.stamp) for c in lqg.commands if c.mode != RudderCommand.MODE_HOLD]
+    assert answered == [t0, t0 + PERIOD_NS, t0 + PERIOD_NS, t0 + 2 * PERIOD_NS]
+    repeat = [c for c in lqg.commands if c.header.stamp == first.header.stamp]
+    assert len(repeat) == 2 and repeat[1] == first  # the same answer, not one computed from the new values
+    assert len(lqg.states) == states_before + 1  # no controller state for the refused ones
+    c = lqg.node.loop.counters
+    assert (c.duplicates, c.out_of_order, c.steps) == (1, 1, 3)
+    by_hand = LqgController(lqg.node.design)
+    for k in range(2):
+        by_hand.step(y_of(lqg.track_error(t0 + k * PERIOD_NS, cross_track_normalized=0.05)))
+    assert x_hat == pytest.approx(by_hand.x_hat.tolist(), rel=1e-12, abs=1e-15)
+    expected = by_hand.step(y_of(lqg.track_error(t0 + 2 * PERIOD_NS, cross_track_normalized=0.05)))
+    assert cmd.rudder_rate_rad_s == pytest.approx(expected.rudder_rate_rad_s, rel=1e-12, abs=1e-15)
+
+
+def test_a_bad_controller_file_stops_the_node_with_a_clear_message(ros_context, tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("format: something-else\n")
     with pytest.raises(ValueError, match="controller file rejected: .*expected format 'atlantis_gnc/controller'"):
         LqgControllerNode(context=ros_context, parameter_overrides=[Parameter("controller_file", value=str(bad))])
 
 
-def test_far_off_the_line_the_cross_track_is_clipped_not_saturating_the_loop(harness):
-    limit = harness.node.cross_track_limit_m
-    def y(cross_track_m):
-        msg = TrackError(cross_track_m=cross_track_m, cross_track_normalized=cross_track_m / 4.0,
-                         azimuth_error_normalized=0.1, rudder_angle_rad=0.05)
-        return harness.node.measurement(msg)
-    assert y(limit / 2).tolist() == pytest.approx([limit / 8, 0.1, 0.05])
-    assert y(40.0).tolist() == pytest.approx([limit / 4, 0.1, 0.05])
-    assert y(-40.0)[0] == pytest.approx(-limit / 4)
+def test_without_a_controller_file_the_node_does_not_start(ros_context):
+    with pytest.raises(ValueError, match="parameter controller_file is required"):
+        LqgControllerNode(context=ros_context)

@@ -1,4 +1,10 @@
-"""The line_guidance node in-process on real rclpy and DDS: SetMission and track errors."""
+"""The line_guidance node in-process on real rclpy and DDS: SetMission, and a track error per paced fix.
+
+The probe plays the CAN bridge: it publishes fixes, velocities, rudder angles
+and headings with the stamps of a lockstep run (10 Hz GPS, 100 Hz rudder and
+heading), and waits for the node to have taken each batch before the next, so
+nothing depends on how fast the machine is.
+"""
 
 from __future__ import annotations
 
@@ -8,15 +14,20 @@ import pytest
 from geometry_msgs.msg import TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.nodes.line_guidance import LineGuidanceNode
-from atlantis_gnc.ros import COMMAND_QOS, SENSOR_QOS
-from atlantis_msgs.msg import Line, RudderAngle, TrackError
+from atlantis_gnc.ros import COMMAND_QOS, SENSOR_STREAM_QOS, ns_to_stamp, stamp_to_ns
+from atlantis_msgs.msg import Heading, Line, RudderAngle, TrackError
 from atlantis_msgs.srv import SetMission
 
 ORIGIN = (36.8, -121.8)
+PLANE = LocalTangentPlane(*ORIGIN)
+END = PLANE.to_geodetic(500.0, 0.0)
+MS = 1_000_000
+T0 = 1_000 * 1_000 * MS  # the run's stamps start at 1000 s (sim time)
 
 
 def spin_until(executor, condition, timeout_s=10.0):
@@ -27,69 +38,217 @@ def spin_until(executor, condition, timeout_s=10.0):
         executor.spin_once(timeout_sec=0.02)
 
 
+class Graph:
+    def __init__(self, context, **overrides):
+        params = {"sample_wait_timeout_s": 1.0, **overrides}  # the wall-clock fallback never decides a test
+        self.node = LineGuidanceNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        self.probe = Node("probe", context=context)
+        self.errors: list[TrackError] = []
+        self.probe.create_subscription(TrackError, "/atlantis/track_error", self.errors.append, COMMAND_QOS)
+        self.fix_pub = self.probe.create_publisher(NavSatFix, "/atlantis/gps/fix", SENSOR_STREAM_QOS)
+        self.vel_pub = self.probe.create_publisher(TwistStamped, "/atlantis/gps/velocity", SENSOR_STREAM_QOS)
+        self.rud_pub = self.probe.create_publisher(RudderAngle, "/atlantis/rudder/angle", SENSOR_STREAM_QOS)
+        self.hdg_pub = self.probe.create_publisher(Heading, "/atlantis/heading", SENSOR_STREAM_QOS)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.probe)
+        pubs = (self.fix_pub, self.vel_pub, self.rud_pub, self.hdg_pub)
+        spin_until(self.executor, lambda: all(p.get_subscription_count() > 0 for p in pubs)
+                   and self.node.publisher.get_subscription_count() > 0)
+
+    def spin_until(self, condition, timeout_s=10.0):
+        spin_until(self.executor, condition, timeout_s)
+
+    # what the bridge would publish
+    def fix(self, stamp_ns, east_m=100.0, north_m=1.5, status=NavSatStatus.STATUS_GBAS_FIX):
+        lat, lon, _ = PLANE.to_geodetic(east_m, north_m)
+        msg = NavSatFix(latitude=lat, longitude=lon)
+        msg.header.stamp, msg.status.status = ns_to_stamp(stamp_ns), status
+        self.fix_pub.publish(msg)
+
+    def velocity(self, stamp_ns, east_mps=2.0, north_mps=0.0):
+        msg = TwistStamped()
+        msg.header.stamp = ns_to_stamp(stamp_ns)
+        msg.twist.linear.x, msg.twist.linear.y = east_mps, north_mps
+        self.vel_pub.publish(msg)
+
+    def rudder(self, stamp_ns, angle_rad):
+        msg = RudderAngle(angle_rad=angle_rad)
+        msg.header.stamp = ns_to_stamp(stamp_ns)
+        self.rud_pub.publish(msg)
+
+    def heading(self, stamp_ns, yaw_rad):
+        msg = Heading(yaw_rad=yaw_rad)
+        msg.header.stamp = ns_to_stamp(stamp_ns)
+        self.hdg_pub.publish(msg)
+
+    def taken(self, name: str, stamp_ns: int) -> bool:
+        samples = self.node.sync.buffers[name].samples
+        return bool(samples) and samples[-1].stamp_ns >= stamp_ns
+
+    def run(self, t_end_ms, *, rudder=lambda t_ms: 0.0001 * t_ms, heading=lambda t_ms: 0.00001 * t_ms, rudder_until_ms=None):
+        """Publish a lockstep run from T0 to T0 + t_end_ms, 100 ms at a time, each batch taken before the next."""
+        for batch in range(0, t_end_ms + 1, 100):
+            for t in range(batch, min(batch + 100, t_end_ms + 1), 10):
+                ns = T0 + t * MS
+                if t % 100 == 0:
+                    self.fix(ns)
+                    self.velocity(ns)
+                if rudder_until_ms is None or t <= rudder_until_ms:
+                    self.rudder(ns, rudder(t))
+                self.heading(ns, heading(t))
+            last = T0 + min(batch + 90, t_end_ms) * MS
+            first = T0 + batch * MS
+            self.spin_until(lambda last=last, first=first: self.taken("heading", last) and self.taken("GPS velocity", first)
+                            and self.node.sync._last_fix_ns == first)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.probe.destroy_node()
+
+
 @pytest.fixture
 def graph(ros_context):
-    node = LineGuidanceNode(context=ros_context)
-    probe = Node("probe", context=ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(node)
-    executor.add_node(probe)
-    yield node, probe, executor
-    executor.shutdown()
-    node.destroy_node()
-    probe.destroy_node()
+    g = Graph(ros_context, lines=[ORIGIN[0], ORIGIN[1], END[0], END[1]])
+    yield g
+    g.close()
 
 
-def test_set_mission_then_track_error_from_fix_and_velocity(graph):
-    node, probe, executor = graph
-    errors: list[TrackError] = []
-    probe.create_subscription(TrackError, "/atlantis/track_error", errors.append, COMMAND_QOS)
-    client = probe.create_client(SetMission, "/atlantis/set_mission")
-    spin_until(executor, client.service_is_ready)
-
-    plane = LocalTangentPlane(*ORIGIN)
-    end = plane.to_geodetic(500.0, 0.0)
-    bad = client.call_async(SetMission.Request(lines=[Line(id=1, start_latitude_deg=ORIGIN[0], start_longitude_deg=ORIGIN[1],
-                                                           end_latitude_deg=ORIGIN[0], end_longitude_deg=ORIGIN[1])]))
-    spin_until(executor, bad.done)
-    assert not bad.result().accepted and "apart" in bad.result().message
-    good = client.call_async(SetMission.Request(lines=[Line(id=7, start_latitude_deg=ORIGIN[0], start_longitude_deg=ORIGIN[1],
-                                                            end_latitude_deg=end[0], end_longitude_deg=end[1])]))
-    spin_until(executor, good.done)
-    assert good.result().accepted
-
-    fix_pub = probe.create_publisher(NavSatFix, "/atlantis/gps/fix", SENSOR_QOS)
-    vel_pub = probe.create_publisher(TwistStamped, "/atlantis/gps/velocity", SENSOR_QOS)
-    rud_pub = probe.create_publisher(RudderAngle, "/atlantis/rudder/angle", SENSOR_QOS)
-    lat, lon, _ = plane.to_geodetic(100.0, 1.5)
-
-    def publish_sensors():
-        stamp = node.get_clock().now().to_msg()
-        fix = NavSatFix(latitude=lat, longitude=lon)
-        fix.header.stamp, fix.status.status = stamp, NavSatStatus.STATUS_GBAS_FIX
-        vel = TwistStamped()
-        vel.header.stamp = stamp
-        vel.twist.linear.x = 2.0
-        fix_pub.publish(fix)
-        vel_pub.publish(vel)
-        rud_pub.publish(RudderAngle(angle_rad=0.02))
-
-    def valid_error():
-        publish_sensors()
-        return any(e.valid for e in errors)
-
-    spin_until(executor, valid_error)
-    err = next(e for e in errors if e.valid)
-    assert err.line_id == 7 and err.phase == TrackError.PHASE_TRACKING
-    assert err.cross_track_m == pytest.approx(1.5, abs=0.01)
-    assert err.along_track_m == pytest.approx(100.0, abs=0.01)
-    assert err.cross_track_normalized == pytest.approx(1.5 / 4.0, abs=0.01)
-    assert err.rudder_angle_rad == pytest.approx(0.02)
+def test_set_mission_then_a_track_error_from_the_fix_and_its_samples(ros_context):
+    g = Graph(ros_context)
+    try:
+        client = g.probe.create_client(SetMission, "/atlantis/set_mission")
+        g.spin_until(client.service_is_ready)
+        bad = client.call_async(SetMission.Request(lines=[Line(id=1, start_latitude_deg=ORIGIN[0], start_longitude_deg=ORIGIN[1],
+                                                               end_latitude_deg=ORIGIN[0], end_longitude_deg=ORIGIN[1])]))
+        g.spin_until(bad.done)
+        assert not bad.result().accepted and "apart" in bad.result().message
+        good = client.call_async(SetMission.Request(lines=[Line(id=7, start_latitude_deg=ORIGIN[0], start_longitude_deg=ORIGIN[1],
+                                                                end_latitude_deg=END[0], end_longitude_deg=END[1])]))
+        g.spin_until(good.done)
+        assert good.result().accepted
+        g.rudder(T0, 0.02)
+        g.heading(T0, 0.0)
+        g.velocity(T0)
+        g.fix(T0)
+        g.spin_until(lambda: g.errors)
+        (err,) = g.errors
+        assert err.valid and err.invalid_reason == "" and stamp_to_ns(err.header.stamp) == T0
+        assert err.line_id == 7 and err.phase == TrackError.PHASE_TRACKING
+        assert err.cross_track_m == pytest.approx(1.5, abs=0.01)
+        assert err.along_track_m == pytest.approx(100.0, abs=0.01)
+        assert err.cross_track_normalized == pytest.approx(1.5 / 4.0, abs=0.01)
+        assert err.rudder_angle_rad == pytest.approx(0.02)
+    finally:
+        g.close()
 
 
-def test_without_mission_or_fix_the_track_error_is_invalid(graph):
-    _, probe, executor = graph
-    errors: list[TrackError] = []
-    probe.create_subscription(TrackError, "/atlantis/track_error", errors.append, COMMAND_QOS)
-    spin_until(executor, lambda: len(errors) >= 2)
-    assert all(not e.valid and e.phase == TrackError.PHASE_DONE for e in errors)
+def test_one_track_error_per_paced_fix_stamped_with_the_fix_and_built_from_its_samples(graph):
+    graph.run(1000)
+    graph.spin_until(lambda: len(graph.errors) >= 6)
+    stamps = [stamp_to_ns(e.header.stamp) for e in graph.errors]
+    assert stamps == [T0 + k * 200 * MS for k in range(6)]  # every other 10 Hz fix: the GNC's 5 Hz
+    assert all(e.valid for e in graph.errors)
+    assert [e.rudder_angle_rad for e in graph.errors] == pytest.approx([0.0001 * k * 200 for k in range(6)])
+    assert graph.node.sync.forced == 0 and graph.node.sync.fixes == 11
+
+
+def test_samples_that_arrive_after_the_fix_are_the_ones_with_the_fix_stamp(graph):
+    graph.rudder(T0 - 10 * MS, 0.05)
+    graph.heading(T0 - 10 * MS, 0.01)
+    graph.spin_until(lambda: graph.taken("rudder angle", T0 - 10 * MS) and graph.taken("heading", T0 - 10 * MS))
+    graph.fix(T0)
+    graph.spin_until(lambda: graph.node.sync.pending is not None)  # the node has the fix; no sample of its instant yet
+    assert graph.errors == []
+    graph.rudder(T0, 0.03)
+    graph.rudder(T0 + 10 * MS, 0.07)  # and a later one, before the velocity comes
+    graph.heading(T0, 0.02)
+    graph.spin_until(lambda: graph.taken("rudder angle", T0 + 10 * MS) and graph.taken("heading", T0))
+    assert graph.errors == []  # still waiting for the fix's velocity
+    graph.velocity(T0)
+    graph.spin_until(lambda: graph.errors)
+    (err,) = graph.errors
+    assert err.valid and stamp_to_ns(err.header.stamp) == T0
+    assert err.rudder_angle_rad == pytest.approx(0.03)  # the fix's own, not the last one that came
+
+
+def test_too_slow_for_a_course_the_heading_with_the_fix_stamp_is_used_even_when_it_comes_after_the_fix(graph):
+    graph.heading(T0 - 10 * MS, 0.01)
+    graph.rudder(T0, 0.0)
+    graph.velocity(T0, east_mps=0.0)  # below min_course_speed_mps: the heading gives the course
+    graph.spin_until(lambda: graph.taken("heading", T0 - 10 * MS) and graph.taken("GPS velocity", T0))
+    graph.fix(T0)
+    graph.spin_until(lambda: graph.node.sync.pending is not None)
+    graph.heading(T0, 0.02)
+    graph.heading(T0 + 10 * MS, 0.09)
+    graph.spin_until(lambda: graph.errors)
+    (err,) = graph.errors
+    assert err.valid and stamp_to_ns(err.header.stamp) == T0
+    assert err.azimuth_error_rad == pytest.approx(0.02, abs=1e-9)  # the line runs east (azimuth 0): psi = the fix's heading
+
+
+def test_the_same_fix_again_gets_the_same_track_error_again_and_no_new_step(graph):
+    graph.run(200)
+    graph.spin_until(lambda: len(graph.errors) >= 2)
+    steps = graph.node.sync.steps
+    graph.fix(T0 + 200 * MS, east_m=300.0)  # the lockstep simulator resending its step (other values: not looked at)
+    graph.spin_until(lambda: len(graph.errors) >= 3)
+    assert graph.errors[2] == graph.errors[1] and graph.node.repeats == 1
+    assert graph.node.sync.steps == steps
+    graph.fix(T0 + 100 * MS)  # an older fix: refused, no answer
+    graph.fix(T0 + 300 * MS)  # and the next one, which does not pace: no answer either
+    graph.spin_until(lambda: graph.node.sync._last_fix_ns == T0 + 300 * MS)
+    assert len(graph.errors) == 3 and graph.node.sync.out_of_order_fixes == 1
+
+
+def test_a_stale_rudder_angle_makes_the_track_error_invalid_with_the_reason(graph):
+    graph.run(400, rudder_until_ms=300)
+    graph.spin_until(lambda: len(graph.errors) >= 3)
+    assert [e.valid for e in graph.errors] == [True, True, False]
+    bad = graph.errors[-1]
+    assert stamp_to_ns(bad.header.stamp) == T0 + 400 * MS and bad.phase == TrackError.PHASE_TRACKING
+    assert bad.invalid_reason == "rudder angle stale: 0.100 s old at the fix (limit 0.05 s)"
+
+
+def test_a_frozen_rudder_angle_makes_the_track_error_invalid_with_the_reason(graph):
+    graph.run(2200, rudder=lambda t_ms: 0.05)
+    graph.spin_until(lambda: len(graph.errors) >= 12)
+    assert [e.valid for e in graph.errors] == [True] * 10 + [False] * 2  # frozen from 2 s on
+    assert graph.errors[10].invalid_reason == "rudder angle frozen: unchanged for 2.00 s"
+    assert graph.errors[11].invalid_reason == "rudder angle frozen: unchanged for 2.20 s"
+
+
+def test_a_fix_without_a_fix_status_gives_an_invalid_track_error(graph):
+    graph.rudder(T0, 0.0)
+    graph.heading(T0, 0.0)
+    graph.velocity(T0)
+    graph.fix(T0, status=NavSatStatus.STATUS_NO_FIX)
+    graph.spin_until(lambda: graph.errors)
+    (err,) = graph.errors
+    assert not err.valid and err.invalid_reason == "GPS reports no fix" and stamp_to_ns(err.header.stamp) == T0
+
+
+def test_without_a_mission_each_paced_fix_gives_an_invalid_track_error(ros_context):
+    g = Graph(ros_context)
+    try:
+        g.run(200)
+        g.spin_until(lambda: len(g.errors) >= 2)
+        assert [stamp_to_ns(e.header.stamp) for e in g.errors] == [T0, T0 + 200 * MS]
+        assert all(not e.valid and e.phase == TrackError.PHASE_DONE and e.invalid_reason == "no mission" for e in g.errors)
+    finally:
+        g.close()
+
+
+def test_a_missing_sample_is_waited_for_only_sample_wait_timeout_s(ros_context):
+    g = Graph(ros_context, sample_wait_timeout_s=0.01, lines=[ORIGIN[0], ORIGIN[1], END[0], END[1]])
+    try:
+        g.rudder(T0, 0.0)
+        g.velocity(T0)
+        g.fix(T0)  # the heading of this instant never comes
+        g.spin_until(lambda: g.errors)
+        (err,) = g.errors
+        assert not err.valid and err.invalid_reason == "no heading sample at or before the fix"
+        assert g.node.sync.forced == 1
+    finally:
+        g.close()

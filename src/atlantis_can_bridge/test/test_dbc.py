@@ -28,10 +28,32 @@ def codec() -> CanCodec:
 
 def test_database_describes_every_module_with_a_heartbeat(codec):
     heartbeats = {n.removeprefix("Heartbeat_") for n in codec.message_names if n.startswith("Heartbeat_")}
-    assert heartbeats == MODULES
-    for name in ("RudderAngle", "Heading", "HullSpeed"):
+    assert heartbeats == MODULES  # CLOCK, the bus time master, sends only BusTime
+    assert {codec.sender(n) for n in codec.message_names} == MODULES | {"CLOCK"}
+    for name in ("RudderAngle", "Heading", "HullSpeed", "BusTime"):
         assert codec.cycle_time_s(name) == pytest.approx(0.01)  # 100 Hz
     assert codec.cycle_time_s("GPS_Position") == pytest.approx(0.1)
+
+
+def test_bus_time_frame_carries_ms_over_48_bits(codec):
+    assert codec.frame_id("BusTime") == 0x080 and codec.sender("BusTime") == "CLOCK"
+    assert codec.frame_id("BusTime") < min(codec.frame_id(n) for n in codec.message_names if n != "BusTime")  # wins arbitration
+    for time_ms in (0, 123_456, 2**47 + 12_345, 2**48 - 1):
+        frame_id, data = codec.encode("BusTime", {"time_ms": time_ms})
+        assert len(data) == 8 and codec.decode(frame_id, data).signals["time_ms"] == time_ms
+
+
+def test_rudder_command_frame_layout(codec):
+    """8 bytes: rate (0-1), mode (2), counter (3), stamp_ms (4-5), checksum in byte 7 (what the CRC leaves out)."""
+    message = codec.db.get_message_by_name("RudderCommand")
+    assert message.length == 8 and codec.sender("RudderCommand") == "GNC"
+    layout = {s.name: (s.start, s.length) for s in message.signals}
+    assert layout == {"rudder_rate_rad_s": (0, 16), "mode": (16, 8), "counter": (24, 8), "stamp_ms": (32, 16),
+                      "checksum": (56, 8)}
+    _, data = codec.encode("RudderCommand", {"rudder_rate_rad_s": -0.1, "mode": 2, "counter": 0xAB, "stamp_ms": 0x1234,
+                                             "checksum": 0xCD})
+    assert data[2:8] == bytes([2, 0xAB, 0x34, 0x12, 0x00, 0xCD])
+    assert int.from_bytes(data[0:2], "little", signed=True) == -1000
 
 
 def test_every_message_round_trips_within_half_a_step(codec):
@@ -76,11 +98,14 @@ def test_out_of_range_value_on_the_bus(codec):
         codec.decode(0x120, raw)
 
 
-def test_encode_refuses_out_of_range_and_non_finite(codec):
-    with pytest.raises(FrameEncodeError, match="RudderCommand"):
-        codec.encode("RudderCommand", {"rudder_rate_rad_s": 1.0, "mode": 0, "counter": 0})
+def test_encode_refuses_out_of_range_missing_and_non_finite(codec):
+    command = {"rudder_rate_rad_s": 0.1, "mode": 0, "counter": 0, "stamp_ms": 0, "checksum": 0}
+    with pytest.raises(FrameEncodeError, match=r"RudderCommand: cannot encode .*value smaller than or equal to 0.4364"):
+        codec.encode("RudderCommand", {**command, "rudder_rate_rad_s": 1.0})
+    with pytest.raises(FrameEncodeError, match=r"RudderCommand: cannot encode .*\"stamp_ms\" is required"):
+        codec.encode("RudderCommand", {k: v for k, v in command.items() if k != "stamp_ms"})
     with pytest.raises(FrameEncodeError, match="must be finite; found nan"):
-        codec.encode("RudderCommand", {"rudder_rate_rad_s": float("nan"), "mode": 0, "counter": 0})
+        codec.encode("RudderCommand", {**command, "rudder_rate_rad_s": float("nan")})
 
 
 def test_bad_database_file(tmp_path):

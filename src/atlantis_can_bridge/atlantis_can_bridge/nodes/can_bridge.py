@@ -258,7 +258,8 @@ class CanBridgeNode(Node):
         """Decode one frame and publish it; count and drop what is bad."""
         stamp: Time | None
         if self.bus_time_stamps:  # the bus time of the last BusTime frame; None before the first
-            if msg.arbitration_id == self.bus_time_id and not msg.is_error_frame:
+            if (msg.arbitration_id == self.bus_time_id and not msg.is_error_frame and not msg.is_extended_id
+                    and not msg.is_remote_frame):
                 self.take_bus_time(msg)
             stamp = self.bus_stamp
         else:

@@ -129,14 +129,16 @@ class ControlLoop:
         self.line_id = -1
         self.phase = Phase.DONE
         self.last_reset_reason = ""
+        self.started = False  # the estimator has run at least once
 
     def reset(self, reason: str) -> None:
-        """Forget the estimate (a new line, the end of a turn, a long gap)."""
+        """Forget the estimate (a new line, the end of a turn, a long gap); counted once per estimate forgotten."""
         self.controller.reset()
+        if self.active or not self.started:  # not again for an estimate a gap or a turn has already forgotten
+            self.counters.resets += 1
+            self.last_reset_reason = reason
         self.active = False
         self.unmeasured_periods = 0
-        self.counters.resets += 1
-        self.last_reset_reason = reason
 
     def sent_hold(self) -> None:
         """A hold went out that did not come from :meth:`step` (a watchdog): what the estimator must assume."""
@@ -193,7 +195,7 @@ class ControlLoop:
         if not self.active or e.line_id != self.line_id or self.phase is not Phase.TRACKING:
             self.reset(f"line {e.line_id}")
             status, message = LoopStatus.RESET, f"estimator reset for line {e.line_id}"
-            self.active = True
+            self.active = self.started = True
         self.line_id, self.phase = e.line_id, e.phase
         # ControlInput is frozen; the protocol only reads the fields
         y = measurement(cast(TrackErrorValues, e), normalized=self.normalized, cross_track_limit_m=self.cross_track_limit_m)

@@ -7,8 +7,9 @@ by stamp, never by arrival order: the latest sample stamped at or before the
 fix (within `tolerance_s`, for sensors that are not sampled on the same
 instant). The step is ready once every buffer is settled for the fix: it
 holds a sample stamped at or after ``fix - tolerance_s`` (so no earlier
-sample can still arrive: a topic's samples arrive in order), or its latest
-sample is already too old to be used. A sample older than its sensor's
+sample can still arrive: a topic's samples arrive in order); a sensor that
+has gone quiet is completed as stale by the next paced fix or by the node's
+wall-clock bound. A sample older than its sensor's
 `max_age_s`, or a value that has not changed for `frozen_after_s` (a sensor
 stuck on its last reading), makes the step invalid and says why.
 """
@@ -63,11 +64,11 @@ class SensorBuffer:
         return True
 
     def settled(self, stamp_ns: int, tolerance_ns: int) -> bool:
-        """True when nothing that arrives later can change :meth:`at` for `stamp_ns`."""
-        if not self.samples:
-            return False
-        latest = self.samples[-1].stamp_ns
-        return latest >= stamp_ns - tolerance_ns or stamp_ns - latest > round(self.max_age_s * 1e9)
+        """True when nothing that arrives later can change :meth:`at` for `stamp_ns`: a sample stamped at or
+        after it (less the tolerance) is here. A sensor that has gone quiet is never settled: the step waits
+        for it until the next paced fix, or the node's wall-clock bound, completes it as stale; a topic that
+        merely lags (a busy subscriber) is waited for, so the step does not depend on arrival order."""
+        return bool(self.samples) and self.samples[-1].stamp_ns >= stamp_ns - tolerance_ns
 
     def at(self, stamp_ns: int, tolerance_ns: int) -> tuple[Sample | None, str]:
         """(the sample that belongs to `stamp_ns`, "") or (None, why there is none usable)."""

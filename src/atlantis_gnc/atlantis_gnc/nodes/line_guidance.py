@@ -57,7 +57,8 @@ PARAMETERS = (
     ParameterSpec("rudder_max_age_s", 0.05, "a rudder angle older than this at the fix makes the step invalid, s", 0.01, 10.0, read_only=True),
     ParameterSpec("heading_max_age_s", 0.05, "a heading older than this at the fix makes the step invalid, s", 0.01, 10.0, read_only=True),
     ParameterSpec("frozen_after_s", 2.0, "a rudder angle or heading unchanged for this long is frozen (invalid), s; 0: no check", 0.0, 60.0, read_only=True),
-    ParameterSpec("sample_wait_timeout_s", 0.05, "longest wait for a fix's samples before the step goes with what it has, s (wall)", 0.001, 1.0, read_only=True),
+    ParameterSpec("sample_wait_timeout_s", 0.05, "longest wait for a fix's samples before the step goes with what it has, s "
+                  "(wall; in lockstep simulation long, params/sim.yaml, so a busy machine cannot change a step)", 0.001, 60.0, read_only=True),
     ParameterSpec("speed_floor_mps", 1.0, "lower bound of the normalizing speed, m/s (eq. 26-27)", 0.1, 10.0),
     ParameterSpec("normalization", "exact", "speed normalization: exact (Y/V^2, psi/V), paper (Y/V, psi/V) or none"),
     ParameterSpec("min_course_speed_mps", 0.3, "below this speed the heading replaces the GPS course, m/s", 0.0, 5.0),
@@ -123,7 +124,10 @@ class LineGuidanceNode(Node):
         ok = msg.status.status >= NavSatStatus.STATUS_FIX
         for inputs in self.sync.fix(stamp_ns, msg.latitude, msg.longitude, ok):
             self.step(inputs)
-        self.pending_since_ns = self.wall.now().nanoseconds if self.sync.pending is not None else None
+        if self.sync.pending is None:
+            self.pending_since_ns = None
+        elif self.sync.pending[0] == stamp_ns:  # this fix now waits for its samples (a repeat keeps its wait)
+            self.pending_since_ns = self.wall.now().nanoseconds
 
     def on_velocity(self, msg: TwistStamped) -> None:
         self.on_sample(_VELOCITY, msg.header.stamp, (msg.twist.linear.x, msg.twist.linear.y))
