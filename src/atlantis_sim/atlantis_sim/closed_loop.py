@@ -151,7 +151,8 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
     rclpy.init(context=context, domain_id=int(env.get("ROS_DOMAIN_ID", "0")))
     started = time.monotonic()
     try:
-        monitor = RunMonitor(list(run.lines), settle_s=run.settle_s, context=context)
+        chain = ["/atlantis/track_error", "/atlantis/rudder/command"] + ([] if one_process else ["/diagnostics"])
+        monitor = RunMonitor(list(run.lines), settle_s=run.settle_s, matched_before_start=chain, context=context)
         executor = EventsExecutor(context=context)
         executor.add_node(monitor)
         with node_graph(log_dir, env) as graph:

@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.context import Context
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -90,7 +93,7 @@ class RunSamples:
 
 class RunMonitor(Node):
     def __init__(self, lines: list[GeoLine], *, settle_s: float, max_gap_s: float = 2.0,
-                 context: Context | None = None) -> None:
+                 matched_before_start: Sequence[str] = (), context: Context | None = None) -> None:
         super().__init__("run_monitor", context=context)
         self.lines = {line.line_id: line for line in lines}
         self.settle_s = settle_s
@@ -107,10 +110,25 @@ class RunMonitor(Node):
         self.diagnostics: list[DiagnosticEvent] = []
         self.create_subscription(Clock, "/clock", self.on_clock, 10)
         self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, COMMAND_QOS)
-        self.create_subscription(TrueState, "/atlantis/sim/true_state", self.on_true_state, LOSSLESS_QOS)
         self.create_subscription(RudderCommand, "/atlantis/rudder/command", self.on_command, COMMAND_QOS)
         self.create_subscription(ControllerState, "/atlantis/controller/state", self.on_state, COMMAND_QOS)
         self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, LOSSLESS_QOS)
+        # The simulator starts once it sees the true-state subscription matched (start_after_truth_subscribers).
+        # That subscription is made only when the ones in `matched_before_start` have matched their publishers,
+        # so the run cannot start before this scorer hears the GNC chain. (Seen: a second RunMonitor in one
+        # process matched the nodes' writers 3.6 s after the simulator had started, and missed 38 s of run.)
+        self.awaited = [sub for sub in self.subscriptions if sub.topic_name in set(matched_before_start)]
+        self.truth_subscribed = False
+        self.wiring_timer = self.create_timer(0.01, self.subscribe_truth_when_wired,
+                                              clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        self.subscribe_truth_when_wired()
+
+    def subscribe_truth_when_wired(self) -> None:
+        if self.truth_subscribed or not all(sub.get_publisher_count() > 0 for sub in self.awaited):
+            return
+        self.truth_subscribed = True
+        self.create_subscription(TrueState, "/atlantis/sim/true_state", self.on_true_state, LOSSLESS_QOS)
+        self.destroy_timer(self.wiring_timer)
 
     def on_clock(self, msg: Clock) -> None:
         self.sim_time_s = stamp_to_ns(msg.clock) / 1e9
