@@ -30,6 +30,8 @@ RudderCommand = STORE.types["atlantis_msgs/msg/RudderCommand"]
 Header = STORE.types["std_msgs/msg/Header"]
 Time = STORE.types["builtin_interfaces/msg/Time"]
 LINE = GeoLine(1, 36.8, -121.8, 36.8, -121.79)
+# fields added to TrackError after these tests were written get neutral values
+EXTRA_TRACK_FIELDS = {"invalid_reason": ""} if "invalid_reason" in getattr(TrackError, "__dataclass_fields__", {}) else {}
 
 
 def pilot_pass(speed_mps: float, seed: int, seconds: float):
@@ -49,8 +51,19 @@ def header(t_s: float):
     return Header(stamp=Time(sec=sec, nanosec=nsec), frame_id="")
 
 
+def closed_loop_pass(speed_mps: float, seed: int, seconds: float):
+    """A pass under a proportional rudder law (the data of a controller, not of the pilot)."""
+    plant = CatamaranPlant(PlantParameters(cruise_speed_mps=speed_mps, seed=seed))
+    limit = math.radians(25.0)
+
+    def law(e):
+        return max(-limit, min(limit, -(0.08 * e.cross_track_m + 0.8 * e.azimuth_error_rad + 1.2 * e.rudder_angle_rad)))
+
+    return run_offline(plant, LINE, law, duration_s=seconds)
+
+
 def write_bag(path: Path, passes: list, *, jitter_s: float = 0.03, topics=("track", "command"), storage=StoragePlugin.MCAP,
-              invalid: tuple[int, ...] = ()):
+              invalid: tuple[int, ...] = (), command_sign: float = 1.0):
     rng = np.random.default_rng(0)
     with Writer(path, version=9, storage_plugin=storage) as writer:
         if "track" in topics:
@@ -66,12 +79,13 @@ def write_bag(path: Path, passes: list, *, jitter_s: float = 0.03, topics=("trac
                     cross_track_m=run.cross_track_m[k], azimuth_error_rad=run.azimuth_error_rad[k], along_track_m=0.0,
                     line_length_m=1000.0, speed_mps=run.speed_mps[k], rudder_angle_rad=run.rudder_angle_rad[k],
                     normalization=1, normalization_speed_mps=run.speed_mps[k], cross_track_normalized=0.0,
-                    azimuth_error_normalized=0.0)
+                    azimuth_error_normalized=0.0, **EXTRA_TRACK_FIELDS)
                 ns = round(t * 1e9)
                 if "track" in topics:
                     writer.write(track, ns, STORE.serialize_cdr(msg, TrackError.__msgtype__))
                 if "command" in topics:
-                    cmd = RudderCommand(header=header(t), mode=2, rudder_rate_rad_s=run.command_rad_s[k], saturated=False)
+                    cmd = RudderCommand(header=header(t), mode=2, rudder_rate_rad_s=command_sign * run.command_rad_s[k],
+                                        saturated=False)
                     writer.write(command, ns + 1000, STORE.serialize_cdr(cmd, RudderCommand.__msgtype__))
             t0 += run.time_s[-1] + 30.0
 
@@ -125,6 +139,55 @@ def test_identify_writes_the_model_report_and_plots(bag, tmp_path, capsys):
     assert "reading passes" in capsys.readouterr().err
 
 
+def test_identify_chooses_the_order_on_held_out_passes_by_default(bag, tmp_path, capsys):
+    model_file = tmp_path / "model.yaml"
+    assert identify.main([str(bag), "-o", str(model_file), "-p", "80", "--no-plots"]) == 0
+    model = load_model(model_file, require_observer=True)
+    report = (tmp_path / "report.txt").read_text()
+    assert "chosen: order" in report and "windowed fit" in report and "five-step" in report
+    assert f"model order {model.n_states}" in report and "yaw lag" in report and "accepted" in report
+    assert 3 <= model.n_states <= 8 and np.array_equal(model.d, np.zeros((3, 1)))
+    assert model.provenance["order_choice"].startswith(f"order {model.n_states}")
+    assert min(min(f) for f in model.provenance["held_out_windowed_fit_pct"]) > 70.0
+    assert "forced" not in model.provenance
+
+
+def refused(args, tmp_path, capsys, message):
+    model_file = tmp_path / "model.yaml"
+    assert identify.main([*map(str, args), "-o", str(model_file), "--no-plots"]) == identify.EXIT_REFUSED
+    err = capsys.readouterr().err
+    assert message in err, err
+    assert not model_file.exists()
+    assert "REFUSED: no model file written" in (tmp_path / "report.txt").read_text()
+
+
+@pytest.fixture(scope="module")
+def closed_loop_bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp("bags") / "closed_loop"
+    write_bag(path, [closed_loop_pass(speed, 10 + seed, 120.0) for seed, speed in enumerate([1.5, 2.5, 3.5, 2.0, 3.0])])
+    return path
+
+
+def test_closed_loop_data_are_refused_and_forced_files_are_marked(closed_loop_bag, tmp_path, capsys):
+    refused([closed_loop_bag], tmp_path, capsys, "the data look closed loop")
+    forced = tmp_path / "forced.yaml"
+    assert identify.main([str(closed_loop_bag), "-o", str(forced), "--no-plots", "--force"]) == 0
+    model = load_model(forced)
+    assert model.provenance["forced"] is True
+    assert any("closed loop" in r for r in model.provenance["refusals"])
+    assert "FORCED" in capsys.readouterr().out
+
+
+def test_a_model_with_the_wrong_rudder_sign_is_refused(passes, tmp_path, capsys):
+    path = tmp_path / "flipped"
+    write_bag(path, passes, command_sign=-1.0)  # a rudder-rate command logged with the wrong sign
+    refused([path], tmp_path, capsys, "the rudder moves against its command")
+
+
+def test_a_poor_fit_is_refused_by_threshold(bag, tmp_path, capsys):
+    refused([bag, "--min-fit-pct", "99.5"], tmp_path, capsys, "is below 99.5 %")
+
+
 def fails(args, tmp_path, capsys, message):
     model_file = tmp_path / "model.yaml"
     assert identify.main([*map(str, args), "-o", str(model_file)]) == 2
@@ -160,8 +223,8 @@ def test_a_topic_without_messages_is_named(passes, tmp_path):
         writer.write(track, 1, STORE.serialize_cdr(TrackError(
             header=header(0.0), line_id=1, valid=True, phase=0, turn_direction=0.0, cross_track_m=0.0,
             azimuth_error_rad=0.0, along_track_m=0.0, line_length_m=1.0, speed_mps=1.0, rudder_angle_rad=0.0,
-            normalization=1, normalization_speed_mps=1.0, cross_track_normalized=0.0, azimuth_error_normalized=0.0),
-            TrackError.__msgtype__))
+            normalization=1, normalization_speed_mps=1.0, cross_track_normalized=0.0, azimuth_error_normalized=0.0,
+            **EXTRA_TRACK_FIELDS), TrackError.__msgtype__))
     with pytest.raises(BagError, match="no messages on /atlantis/rudder/command"):
         read_passes([path])
 
@@ -180,3 +243,10 @@ def test_too_little_data(tmp_path, capsys):
     path = tmp_path / "short"
     write_bag(path, [pilot_pass(2.0, 1, 20.0)])
     fails([path], tmp_path, capsys, "no identification pass of at least 30 s")
+
+
+def test_split_passes_always_holds_one_out_when_it_can():
+    records = [f"pass{i}" for i in range(6)]
+    assert identify.split_passes(records, 4) == (["pass0", "pass1", "pass2", "pass4", "pass5"], ["pass3"])
+    assert identify.split_passes(records[:3], 4) == (["pass0", "pass1"], ["pass2"])
+    assert identify.split_passes(records[:1], 4) == (["pass0"], ["pass0"])

@@ -26,10 +26,11 @@ __all__ = ["hankel_singular_values", "reconstruction", "pole_zero", "trajectory"
 PathLike = str | os.PathLike[str]
 
 
-def _save(fig: plt.Figure, path: PathLike) -> Path:
+def _save(fig: plt.Figure, path: PathLike, *, tight: bool = True) -> Path:
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    if tight:  # tight_layout measures every label: about half of a figure's time
+        fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
@@ -41,31 +42,52 @@ def hankel_singular_values(values: FloatArray, order: int, path: PathLike) -> Pa
     k = np.arange(1, len(values) + 1)
     ax.semilogy(k, values, "o-", ms=4)
     ax.axvline(order + 0.5, color="C3", ls="--", label=f"order {order}")
-    ax.set(xlabel="index", ylabel="Hankel singular value", title="Hankel singular values (Fig. 7)")
+    ax.set(xlabel="index", ylabel="Hankel singular value (standardized)", title="Hankel singular values (Fig. 7)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
-    return _save(fig, path)
+    fig.subplots_adjust(left=0.14, right=0.97, top=0.91, bottom=0.13)
+    return _save(fig, path, tight=False)
 
 
 def reconstruction(record: IoRecord, check: ValidationResult, path: PathLike, names: Sequence[str],
                    model: StateSpaceModel) -> Path:
-    """Fig. 8-9: a held-out pass, measured against the model's open-loop and observer reconstructions."""
+    """Fig. 8-9: a held-out pass against the model's open-loop reconstruction over short windows
+    (initial state fitted per window, as the paper's figure) and, beside it, the observer's one-step predictions.
+
+    The left column is the test of the model (pure simulation from each window's start); the right
+    column is what the LQG's estimator sees, which follows the data even for a poor model.
+    """
     measured, units = physical_outputs(model, record, record.y)
-    predicted = {"open loop": physical_outputs(model, record, check.y_open_loop)[0],
-                 "observer": physical_outputs(model, record, check.y_observer)[0]}
+    observer = physical_outputs(model, record, check.y_observer)[0]
     t = np.arange(record.n_samples) * record.dt_s
-    fig, axes = plt.subplots(measured.shape[1], 1, figsize=(8, 2.2 * measured.shape[1]), sharex=True)
-    axes = np.atleast_1d(axes)
-    for i, ax in enumerate(axes):
+    q = measured.shape[1]
+    fig, axes = plt.subplots(q, 2, figsize=(12, 2.3 * q), sharex=True, squeeze=False)
+    windowed = check.windowed
+    for i in range(q):
+        ax = axes[i, 0]
         ax.plot(t, measured[:, i], "k", lw=1, label="measured")
-        for label, y_hat in predicted.items():
-            ax.plot(t, y_hat[:, i], lw=1, label=label)
+        if windowed is not None:
+            open_loop = physical_outputs(model, record, windowed.y_hat)[0]
+            ax.plot(t, open_loop[:, i], "C0", lw=1, label=f"open loop, {windowed.window * record.dt_s:g} s windows")
+            for start in windowed.starts[1:]:
+                ax.axvline(start * record.dt_s, color="0.8", lw=0.6)
+            ax.set_title(f"{names[i]}: windowed fit {windowed.fit[i]:.1f} %", fontsize=9)
         ax.set_ylabel(f"{names[i]} [{units[i]}]")
         ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[0].set_title(f"held-out pass {record.name} (Fig. 8-9)")
-    axes[-1].set_xlabel("time [s]")
-    return _save(fig, path)
+        ax = axes[i, 1]
+        ax.plot(t, measured[:, i], "k", lw=1, label="measured")
+        ax.plot(t, observer[:, i], "C1", lw=1, label="observer one-step")
+        one = check.error_std_observer_steps.get(1)
+        if one is not None:
+            ax.set_title(f"{names[i]}: observer one-step error std {one[i]:.3g} {units[i]}", fontsize=9)
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=7)
+    axes[0, 1].legend(loc="upper right", fontsize=7)
+    fig.suptitle(f"held-out pass {record.name} (Fig. 8-9)")
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("time [s]")
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.9, bottom=0.08, hspace=0.35, wspace=0.18)
+    return _save(fig, path, tight=False)
 
 
 def pole_zero(poles: Mapping[str, FloatArray], zeros: FloatArray, path: PathLike, title: str) -> Path:
@@ -145,3 +167,25 @@ def wind_and_speed(time_s: FloatArray, wind_mps: FloatArray, speed_mps: FloatArr
     """The gusty true wind and the boat's speed through the water under the wing sail."""
     return time_series([(time_s, wind_mps, "C2", "true wind"), (time_s, speed_mps, "C0", "boat speed")],
                        ylabel="m/s", title=title, path=path, height=3.0)
+
+
+def margins_over_y_max(y_max_m: FloatArray, *, gain_margin_db: FloatArray, phase_margin_deg: FloatArray,
+                       delay_margin_s: FloatArray, minimum_delay_margin_s: float, chosen_m: float | None,
+                       path: PathLike, title: str) -> Path:
+    """The design family's loop margins (broken at the rudder-rate input) over y_max, the delay-margin floor marked."""
+    fig, axes = plt.subplots(3, 1, figsize=(6.5, 7), sharex=True)
+    for ax, values, label in ((axes[0], gain_margin_db, "gain margin [dB]"), (axes[1], phase_margin_deg, "phase margin [deg]"),
+                              (axes[2], delay_margin_s, "delay margin [s]")):
+        ax.semilogx(y_max_m, np.where(np.isfinite(values), values, np.nan), "o-")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+        if chosen_m is not None:
+            ax.axvline(chosen_m, color="C2", ls=":", label=f"chosen y_max {chosen_m:g} m")
+    axes[2].axhline(minimum_delay_margin_s, color="C3", ls="--", label=f"one GNC period ({minimum_delay_margin_s:g} s)")
+    axes[2].legend(fontsize=8)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("y_max [m]")
+    return _save(fig, path)
+
+
+__all__ += ["margins_over_y_max"]

@@ -62,3 +62,61 @@ def simulate_records(
         y += output_noise * rng.standard_normal(y.shape)
         records.append(IoRecord(u=u, y=y, dt_s=model.dt_s, name=f"pass{i}"))
     return records
+
+
+DEMO_SPEEDS_MPS = (1.5, 2.5, 3.5)
+"""The demo's identification speeds (three runs, two 250 m passes each)."""
+
+
+def pilot_records(
+    *,
+    speeds_mps: tuple[float, ...] = DEMO_SPEEDS_MPS,
+    passes_per_speed: int = 2,
+    length_m: float = 250.0,
+    seed: int = 1,
+    settle_s: float = 5.0,
+    plant: dict | None = None,
+    pilot: dict | None = None,
+    law=None,
+) -> list[IoRecord]:
+    """The demo's identification passes, simulated offline (no ROS): plant core + identification pilot.
+
+    Pass j of speed i uses plant and pilot seed `seed + i` (as the demo's runs)
+    plus 100 j; each pass is one line of `length_m`, the first `settle_s` left
+    out like the bag reader does; outputs EXACT-normalized [Y/V^2, psi/V, delta],
+    input the rudder-rate command. `law(pilot, error, t)` replaces the pilot
+    (e.g. a closed-loop controller) when given.
+    """
+    import math
+
+    from atlantis_gnc.core.guidance import GeoLine
+    from atlantis_gnc.core.normalization import SpeedNormalization
+    from atlantis_sim.core.offline import run_offline
+    from atlantis_sim.core.pilot import IdentificationPilot, PilotParameters
+    from atlantis_sim.core.plant import CatamaranPlant, PlantParameters
+
+    line = GeoLine(1, 36.8, -121.8, 36.8, -121.8 + length_m / (111_320.0 * math.cos(math.radians(36.8))))
+    norm = SpeedNormalization()
+    records = []
+    for i, speed in enumerate(speeds_mps):
+        for j in range(passes_per_speed):
+            s = seed + i + 100 * j
+            boat = CatamaranPlant(PlantParameters(cruise_speed_mps=speed, seed=s, **(plant or {})))
+            driver = IdentificationPilot(PilotParameters(seed=s, rudder_limit_rad=math.radians(15.0), **(pilot or {})))
+            clock = {"t": 0.0}
+
+            def command(e, driver=driver, clock=clock):
+                clock["t"] += 0.2
+                if law is not None:
+                    return law(driver, e, clock["t"])
+                return driver.command(clock["t"], e.cross_track_m, e.azimuth_error_rad, e.rudder_angle_rad)
+
+            run = run_offline(boat, line, command, duration_s=length_m / speed + settle_s)
+            keep = run.time_s >= settle_s
+            yn, psin = norm.normalize(run.cross_track_m[keep], run.azimuth_error_rad[keep], run.speed_mps[keep])
+            records.append(IoRecord(
+                u=run.command_rad_s[keep], y=np.column_stack([yn, psin, run.rudder_angle_rad[keep]]), dt_s=0.2,
+                speed_mps=run.speed_mps[keep], name=f"sim{speed:.1f}mps_pass{j + 1}_seed{s}",
+                meta={"mean_speed_mps": float(run.speed_mps[keep].mean())},
+            ))
+    return records

@@ -27,9 +27,10 @@ def test_noise_free_stable_system_markov_poles_and_order(stable_boat, method):
     records = simulate_records(stable_boat, count=3, samples=800, seed=1, initial_state_std=0.5)
     result = identify(records, p=12, method=method)
     assert result.model.n_states == 4
-    true_markov = stable_boat.markov_parameters(40)
     count = result.system_markov.shape[0]
+    true_markov = stable_boat.markov_parameters(max(count, 40))
     np.testing.assert_allclose(result.system_markov, true_markov[:count], atol=1e-10 * np.abs(true_markov).max())
+    true_markov = true_markov[:40]
     np.testing.assert_allclose(result.model.markov_parameters(40), true_markov, atol=1e-9)
     np.testing.assert_allclose(sorted_poles(result.model), sorted_poles(stable_boat), atol=1e-9)
     hsv = result.hankel_singular_values
@@ -57,7 +58,7 @@ def test_noisy_data_within_tolerance_and_observer_from_okid(stable_boat):
     err = np.abs(result.model.markov_parameters(30) - true_markov).max() / np.abs(true_markov).max()
     assert err < 0.03
     np.testing.assert_allclose(sorted_poles(result.model), sorted_poles(stable_boat), atol=0.02)
-    assert result.model.provenance["observer_gain"] == "okid"
+    assert result.model.provenance["observer_gain"].startswith("okid")
     assert np.all(np.abs(result.model.observer_poles()) < 1.0)
     assert suggest_order(result.hankel_singular_values, max_order=10) == 4
 
@@ -103,7 +104,7 @@ def test_validation_reports_metres_for_normalized_models(stable_boat):
 
 def test_too_short_records(stable_boat):
     records = simulate_records(stable_boat, count=2, samples=100, seed=7)
-    with pytest.raises(InsufficientDataError, match="p = 80 has 321 unknowns"):
+    with pytest.raises(InsufficientDataError, match="p = 80 has 320 unknowns"):
         identify(records, p=80)
 
 

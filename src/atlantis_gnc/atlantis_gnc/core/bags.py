@@ -4,9 +4,13 @@ A bag holds at least the guidance's /atlantis/track_error (5 Hz: cross-track
 Y, azimuth error psi, rudder angle delta, speed V) and the commands on
 /atlantis/rudder/command (the pilot stamps each with its track error's stamp).
 A pass is a run of valid TRACKING samples on one line without gaps; it is
-resampled onto a regular grid of the GNC period (linear interpolation of the
-outputs, the command in force held), so jitter of the GNC steps in the bag
-does not matter. The turns, gaps and the first `settle_s` of each line are
+resampled onto a regular grid of the GNC period laid on the samples' median
+phase (linear interpolation of the outputs; u(k) is the command that
+answered the sample nearest to grid point k, matched by its stamp), so
+jitter of the GNC steps in the bag does not matter: taking "the command in
+force at the grid time" instead shifted the input by one sample at random
+whenever the grid sat near the samples, and a 30 ms jitter then cut the
+held-out rudder fit from 95 % to 51 %. The turns, gaps and the first `settle_s` of each line are
 left out. Outputs are y = [Y, psi, delta], speed-normalized as asked
 (eq. 26-28), input u = rudder-rate command (rad/s).
 """
@@ -165,11 +169,19 @@ def _passes(path: Path, errors: np.ndarray, commands: np.ndarray, options: PassO
             continue
         rows = rows[captured[0]:]
         begin = max(errors[first, 0] + options.settle_s * 1e9, rows[0, 0], commands[0, 0])
+        # the grid falls on the samples (their median phase), so that each grid point is one GNC step
+        phase = np.angle(np.mean(np.exp(2j * np.pi * (rows[:, 0] % period_ns) / period_ns))) / (2 * np.pi) * period_ns
+        begin += (phase - begin) % period_ns
         grid = np.arange(begin, rows[-1, 0] + 1.0, period_ns)
         if grid.size * options.gnc_period_s < options.min_pass_s:
             continue
         y, psi, delta, speed = (np.interp(grid, rows[:, 0], rows[:, col]) for col in (4, 5, 6, 7))
-        in_force = np.searchsorted(commands[:, 0], grid, side="right") - 1
+        # u(k) is the command that answered sample k (stamped with its stamp), in force until the next
+        nearest = np.clip(np.searchsorted(rows[:, 0], grid), 1, rows.shape[0] - 1)
+        nearest -= (grid - rows[nearest - 1, 0]) < (rows[nearest, 0] - grid)
+        in_force = np.searchsorted(commands[:, 0], rows[nearest, 0], side="right") - 1
+        if np.any(in_force < 0):
+            continue
         u = commands[in_force, 2]
         if not np.all(np.isfinite(u)):
             continue

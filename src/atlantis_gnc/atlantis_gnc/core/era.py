@@ -28,7 +28,10 @@ import numpy as np
 from .errors import InsufficientDataError, OrderError
 from .shapes import FloatArray
 
-__all__ = ["RealizationMethod", "Realization", "block_hankel", "era", "suggest_order", "markov_count_needed"]
+__all__ = [
+    "RealizationMethod", "Realization", "RealizationBasis", "block_hankel", "era", "realization_basis", "suggest_order",
+    "markov_count_needed",
+]
 
 
 _ROUND_OFF_RATIO = 1e-10
@@ -73,10 +76,8 @@ def block_hankel(markov: FloatArray, *, alpha: int, beta: int, shift: int) -> Fl
             f"H({shift}) with alpha={alpha}, beta={beta} needs {k_needed} Markov parameters; found {markov.shape[0]}"
         )
     q, r = markov.shape[1:]
-    h = np.empty((alpha * q, beta * r))
-    for i in range(alpha):
-        for j in range(beta):
-            h[i * q:(i + 1) * q, j * r:(j + 1) * r] = markov[shift + i + j]
+    index = shift + np.arange(alpha)[:, None] + np.arange(beta)[None, :]
+    h: FloatArray = markov[index].transpose(0, 2, 1, 3).reshape(alpha * q, beta * r)
     return h
 
 
@@ -88,8 +89,25 @@ def era(
     beta: int,
     method: RealizationMethod = RealizationMethod.ERA_DC,
     xi: int = 2,
+    output_scale: FloatArray | None = None,
+    input_scale: FloatArray | None = None,
 ) -> Realization:
     """Realize `markov` (K, q, r), markov[k-1] = M_k, at `order` (None: suggested).
+
+    output_scale (q,), input_scale (r,) : the weighted realization. The Hankel
+    matrix is built from the standardized M~_k = S_y^-1 M_k S_u, S = diag(scale),
+    i.e. of the system whose outputs are divided by their spread and whose
+    inputs are in units of theirs; (A, B~, C~) realizes it and is scaled back,
+    B = B~ S_u^-1, C = S_y C~. In raw units the SVD ranks states by the
+    output with the largest numbers (the normalized cross-track is 8-10 times
+    the others) and the realization fits that output at the others' expense;
+    standardized, each output and input counts by its information. The
+    Hankel singular values returned are those of the standardized matrix.
+    Measured on the simulator's demo passes (order 4, p = 80, 16 s Hankel,
+    held-out 20 s-window fit of the azimuth error, the worst output): 78.2 %
+    raw against 89.2 % weighted (seed 1), 87.6 against 89.8 (seed 11), 88.4
+    against 91.8 (yaw lag 1 s, GPS error 0.6 m); cross-track and rudder
+    within a point either way.
 
     Raises
     ------
@@ -98,18 +116,85 @@ def era(
     InsufficientDataError
         Too few Markov parameters for alpha, beta and xi.
     """
+    return realization_basis(markov, alpha=alpha, beta=beta, method=method, xi=xi, output_scale=output_scale,
+                             input_scale=input_scale).realize(order)
+
+
+@dataclass(frozen=True)
+class RealizationBasis:
+    """The decomposition that ERA(/DC) truncates: one SVD serves every order.
+
+    u, s, vt : SVD of H(0) (ERA) or of Hc(0) (ERA/DC), standardized units.
+    shifted : H(1) or Hc(1).  h0 : H(0) (ERA/DC reads B from it).
+    hankel_singular_values : of the standardized H(0) (the order plot, Fig. 7).
+    """
+
+    method: RealizationMethod
+    alpha: int
+    beta: int
+    xi: int
+    q: int
+    r: int
+    u: FloatArray
+    s: FloatArray
+    vt: FloatArray
+    shifted: FloatArray
+    h0: FloatArray
+    hankel_singular_values: FloatArray
+    output_scale: FloatArray
+    input_scale: FloatArray
+
+    @property
+    def max_order(self) -> int:
+        return int(min(min(self.h0.shape), self.s.size))
+
+    def realize(self, order: int | None) -> Realization:
+        """A, B, C at `order` (None: :func:`suggest_order`), scaled back to the data's units."""
+        n = _order(order, self.hankel_singular_values, limit=self.max_order)
+        a, left, right = _balanced(self.u, self.s, self.vt, self.shifted, n)
+        q, r = self.q, self.r
+        if self.method is RealizationMethod.ERA:
+            b, c = right[:, :r], left[:q]
+            correlation = np.zeros(0)
+        else:
+            observability = left[: self.alpha * q]
+            c = observability[:q]
+            b = np.linalg.lstsq(observability, self.h0[:, :r], rcond=None)[0]
+            correlation = self.s
+        return Realization(a, b / self.input_scale[None, :], c * self.output_scale[:, None],
+                           self.hankel_singular_values, correlation, self.method, self.alpha, self.beta, self.xi)
+
+
+def realization_basis(
+    markov: FloatArray,
+    *,
+    alpha: int,
+    beta: int,
+    method: RealizationMethod = RealizationMethod.ERA_DC,
+    xi: int = 2,
+    output_scale: FloatArray | None = None,
+    input_scale: FloatArray | None = None,
+) -> RealizationBasis:
+    """The Hankel matrices of `markov` (K, q, r) and their SVD, for :meth:`RealizationBasis.realize` (see :func:`era`).
+
+    Raises
+    ------
+    InsufficientDataError
+        Too few Markov parameters for alpha, beta and xi.
+    """
     markov = np.asarray(markov, dtype=float)
     if markov.ndim != 3:
         raise ValueError(f"markov must have shape (K, q, r); found {markov.shape}")
+    method = RealizationMethod(method)
     q, r = markov.shape[1:]
+    out_s = _scale("output_scale", output_scale, q)
+    in_s = _scale("input_scale", input_scale, r)
+    markov = markov * in_s[None, None, :] / out_s[None, :, None]
     h0 = block_hankel(markov, alpha=alpha, beta=beta, shift=0)
     h1 = block_hankel(markov, alpha=alpha, beta=beta, shift=1)
     if method is RealizationMethod.ERA:
         u, hsv, vt = np.linalg.svd(h0, full_matrices=False)
-        n = _order(order, hsv, limit=min(h0.shape))
-        a, left, right = _balanced(u, hsv, vt, h1, n)
-        return Realization(a, right[:, :r], left[:q], hsv, np.zeros(0), method, alpha, beta, 0)
-
+        return RealizationBasis(method, alpha, beta, 0, q, r, u, hsv, vt, h1, h0, hsv, out_s, in_s)
     if xi < 0:
         raise ValueError(f"xi must be >= 0; found {xi}")
     needed = markov_count_needed(alpha, beta, xi, method)
@@ -117,7 +202,8 @@ def era(
         raise InsufficientDataError(
             f"ERA/DC with alpha={alpha}, beta={beta}, xi={xi} needs {needed} Markov parameters; found {markov.shape[0]}"
         )
-    correlations = [block_hankel(markov, alpha=alpha, beta=beta, shift=k) @ h0.T for k in range(2 * xi + 2)]
+    shifted = [block_hankel(markov, alpha=alpha, beta=beta, shift=k) for k in range(2 * xi + 2)]
+    correlations = [h @ h0.T for h in shifted]
     size = alpha * q
     hc0 = np.empty(((xi + 1) * size, (xi + 1) * size))
     hc1 = np.empty_like(hc0)
@@ -125,14 +211,54 @@ def era(
         for j in range(xi + 1):
             hc0[i * size:(i + 1) * size, j * size:(j + 1) * size] = correlations[i + j]
             hc1[i * size:(i + 1) * size, j * size:(j + 1) * size] = correlations[i + j + 1]
-    hsv = np.linalg.svd(h0, compute_uv=False)
-    u, s, vt = np.linalg.svd(hc0, full_matrices=False)
-    n = _order(order, hsv, limit=min(min(h0.shape), hc0.shape[0]))
-    a, left, _ = _balanced(u, s, vt, hc1, n)
-    observability = left[:size]
-    c = observability[:q]
-    b = (np.linalg.pinv(observability) @ h0)[:, :r]
-    return Realization(a, b, c, hsv, s, method, alpha, beta, xi)
+    hsv = np.linalg.svd(h0, compute_uv=False)  # to round-off: the order checks compare them with eps
+    # Hc(0) = [H(i+j)] (I kron H(0)'): its columns lie in the range of the tall [H(i+j)], whose
+    # width (xi+1) beta r is a third of Hc(0)'s at xi = 2; an orthonormal basis Q of that range
+    # gives the exact SVD of Hc(0) from the SVD of the short Q' Hc(0).
+    tall = np.block([[shifted[i + j] for j in range(xi + 1)] for i in range(xi + 1)])
+    if tall.shape[1] < tall.shape[0]:
+        basis, _ = np.linalg.qr(tall)
+        short = basis.T @ hc0
+        # the short matrix's left singular pairs from the symmetric eigenproblem of short short'
+        # (a third of the size again); the leading values, which the realization uses, keep full
+        # relative accuracy, the trailing ones (below sqrt(eps) of the first) do not matter
+        eig, vec = np.linalg.eigh(short @ short.T)
+        order = np.argsort(eig)[::-1]
+        s = np.sqrt(np.maximum(eig[order], 0.0))
+        small_u = vec[:, order]
+        vt = (small_u.T @ short) / np.maximum(s, np.finfo(float).tiny)[:, None]
+        u = basis @ small_u
+    elif min(hc0.shape) > 3 * _LEADING_RANK:
+        u, s, vt = _leading_svd(hc0, rank=_LEADING_RANK)
+    else:
+        u, s, vt = np.linalg.svd(hc0, full_matrices=False)
+    return RealizationBasis(method, alpha, beta, xi, q, r, u, s, vt, hc1, h0, hsv, out_s, in_s)
+
+
+_LEADING_RANK = 40
+"""ERA/DC keeps this many singular triplets of a wide Hc(0) (orders beyond are never realized)."""
+
+
+def _leading_svd(matrix: FloatArray, *, rank: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The leading `rank` singular triplets by a seeded randomized range finder with power iterations
+    (Halko, Martinsson and Tropp 2011): deterministic, and exact to round-off for the values well
+    above the (rank + 20)-th."""
+    rng = np.random.default_rng(0)
+    basis, _ = np.linalg.qr(matrix @ rng.standard_normal((matrix.shape[1], rank + 20)))
+    for _ in range(3):
+        basis, _ = np.linalg.qr(matrix.T @ basis)
+        basis, _ = np.linalg.qr(matrix @ basis)
+    small_u, s, vt = np.linalg.svd(basis.T @ matrix, full_matrices=False)
+    return (basis @ small_u)[:, :rank], s[:rank], vt[:rank]
+
+
+def _scale(name: str, scale: FloatArray | None, size: int) -> FloatArray:
+    if scale is None:
+        return np.ones(size)
+    values = np.asarray(scale, dtype=float).reshape(-1)
+    if values.shape != (size,) or not np.all(np.isfinite(values)) or np.any(values <= 0):
+        raise ValueError(f"{name} must be {size} positive finite spreads; found {values.tolist()}")
+    return values
 
 
 def _balanced(
@@ -163,14 +289,18 @@ def _order(order: int | None, hsv: FloatArray, *, limit: int) -> int:
 def suggest_order(hsv: FloatArray, *, max_order: int = 20, noise_factor: float = 8.0) -> int:
     """The number of Hankel singular values that stand above the noise floor.
 
-    The floor is the median of the trailing half of the values (states the
-    data do not hold); the order counts the values above `noise_factor` times
-    it, between 1 and `max_order`. With noise-free data the floor is round-off
-    and the count is exact.
+    The floor is the median of the values from max_order + 1 to 2 max_order
+    (states beyond any order asked for; the whole trailing half when there
+    are fewer): with a large Hankel matrix the far tail decays well below the
+    noise level of the first states, so it is not taken as the floor. The
+    order counts the values above `noise_factor` times it, between 1 and
+    `max_order`. With noise-free data the floor is round-off and the count is
+    exact.
     """
     s = np.sort(np.asarray(hsv, dtype=float))[::-1]
     if s.size == 0 or s[0] <= 0:
         raise OrderError("the Hankel matrix is zero: no order can be suggested")
-    floor = max(float(np.median(s[s.size // 2:])), s[0] * np.finfo(float).eps * 10)
-    count = int(np.sum(s > noise_factor * floor))
+    tail = s[max_order:2 * max_order] if s.size >= 2 * max_order else s[s.size // 2:]
+    floor = max(float(np.median(tail)), s[0] * np.finfo(float).eps * 10)
+    count = int(np.sum(s[:max_order] > noise_factor * floor))
     return int(np.clip(count, 1, max_order))

@@ -5,8 +5,10 @@ Publishes   /atlantis/rudder/command (mode OPEN_LOOP; HOLD when the track
             error is invalid or the mission is done), stamped with the track
             error's stamp, so a bag pairs each command with its sample.
 
-The pilot is atlantis_sim.core.pilot: pseudo-random maximum-rate slewing on
-the passes, open-loop turns between them; deterministic given `seed`.
+The pilot is atlantis_sim.core.pilot: pseudo-random maximum-rate slews and holds
+of several lengths on the passes (PRBS-like), the rudder kept within
+`rudder_limit_deg` of centre (off its stops), open-loop turns between them;
+deterministic given `seed`.
 """
 
 from __future__ import annotations
@@ -24,9 +26,11 @@ __all__ = ["IdentificationPilotNode", "main", "PARAMETERS"]
 
 PARAMETERS = (
     ParameterSpec("rudder_rate_deg_s", 25.0, "slew rate of the passes (the actuator's maximum), deg/s", 1.0, 60.0, read_only=True),
-    ParameterSpec("rudder_limit_deg", 20.0, "the pilot does not slew the rudder beyond this, deg", 1.0, 30.0, read_only=True),
-    ParameterSpec("hold_min_s", 0.4, "shortest time between choices, s", 0.1, 10.0, read_only=True),
-    ParameterSpec("hold_max_s", 2.0, "longest time between choices, s", 0.1, 10.0, read_only=True),
+    ParameterSpec("rudder_limit_deg", 15.0, "the pilot does not slew the rudder beyond this (off the 25 deg stops), deg",
+                  1.0, 30.0, read_only=True),
+    ParameterSpec("hold_min_s", 0.2, "shortest choice; choices last hold_min_s * 2^k up to hold_max_s, s", 0.1, 10.0,
+                  read_only=True),
+    ParameterSpec("hold_max_s", 1.6, "longest choice, s", 0.1, 10.0, read_only=True),
     ParameterSpec("cross_track_excursion_m", 5.0, "cross-track scale of the restoring bias, m", 0.5, 50.0, read_only=True),
     ParameterSpec("azimuth_excursion_deg", 35.0, "azimuth scale of the restoring bias, deg", 5.0, 90.0, read_only=True),
     ParameterSpec("turn_rudder_angle_deg", 15.0, "rudder held during the turns between passes, deg", 1.0, 30.0, read_only=True),
