@@ -27,7 +27,7 @@ import sys
 import time
 from pathlib import Path
 
-from atlantis_gnc.core.lqg import load_controller
+from atlantis_gnc.core.lqg import ControllerDesign, load_controller
 from atlantis_gnc.core.statespace import load_model
 from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, back_and_forth, straight_line
 from atlantis_sim.workflow import (
@@ -49,14 +49,25 @@ PAPER = {
 }
 
 
+def controller_summary(design: ControllerDesign) -> dict[str, object]:
+    p = design.provenance
+    return {"cross_track_max_m": p.get("cross_track_max_m"), "form": design.form.value,
+            "disturbances": list(design.augmentation.names) if design.augmentation is not None else [],
+            "margins": p.get("margins"), "k": design.k.tolist()}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "demo")
     parser.add_argument("--speed-factor", type=float,
                         help="run free against the wall clock at this many sim seconds per wall second instead of in "
                              "lockstep (the default: as fast as the machine allows, the same result on a busy machine)")
-    parser.add_argument("--order", type=int, default=4, help="model order (the paper's 4; 0: from the Hankel singular values)")
-    parser.add_argument("--cross-track-max-m", type=float, default=0.3, help="Bryson y_max of the LQG design, m")
+    parser.add_argument("--order", type=int, default=0,
+                        help="model order; 0 (the default): the order the data justify, chosen by `identify` on the "
+                             "held-out pass (the paper's was 4)")
+    parser.add_argument("--cross-track-max-m", type=float,
+                        help="Bryson y_max of the LQG design, m (default: the design tool's choice, the smallest that "
+                             "keeps a delay margin of one GNC period)")
     parser.add_argument("--kinematic-cross-track-max-m", type=float, default=0.6,
                         help="Bryson y_max of the kinematic LQR designs in the speed comparison, m")
     private = os.environ.get("ATLANTIS_NETNS") == "private"
@@ -90,7 +101,6 @@ def main(argv: list[str] | None = None) -> int:
                        sim={"plant.propulsion": "wing_sail", "plant.seed": 22, "initial_north_m": 5.0})
     w.say("section 3: fixed-speed against velocity-invariant controllers across speeds (offline, same plant)")
     comparison = speed_comparison(w, load_controller(controller_file), speeds_mps=[1.0, 2.0, 4.0, 6.0, 8.0, 10.0],
-                                  cross_track_max_m=args.cross_track_max_m,
                                   kinematic_cross_track_max_m=args.kinematic_cross_track_max_m)
 
     summary = {
@@ -98,8 +108,10 @@ def main(argv: list[str] | None = None) -> int:
         "model": {"file": str(model_file), "observer_order_p": model.provenance.get("observer_order_p"),
                   "observer_gain": model.provenance.get("observer_gain"),
                   "hankel_singular_values": list(model.hankel_singular_values[:8]),
-                  "normalization": model.normalization.name.lower(), "bags": [str(b) for b in bags]},
-        "controller": {"file": str(controller_file), "cross_track_max_m": args.cross_track_max_m},
+                  "normalization": model.normalization.name.lower(), "bags": [str(b) for b in bags],
+                  "order_choice": model.provenance.get("order_choice"),
+                  "held_out_windowed_fit_pct": model.provenance.get("held_out_windowed_fit_pct")},
+        "controller": {"file": str(controller_file), **controller_summary(load_controller(controller_file))},
         "pace": w.describe_pace(),
         "runs": {"trolling": trolling, "wing": wing},
         "speed_comparison": comparison,
@@ -111,6 +123,8 @@ def main(argv: list[str] | None = None) -> int:
         "Atlantis GNC demo (simulation): identification from bags, LQG line following",
         f"model: order {model.n_states} from {len(bags)} bags (OKID p = {model.provenance.get('observer_order_p')}, "
         f"ERA/DC, {model.normalization.name.lower()} speed normalization); report in identification/report.txt",
+        f"order: {model.provenance.get('order_choice') or 'given with --order'}; held-out 20 s windowed fit "
+        f"(Y, psi, delta) {model.provenance.get('held_out_windowed_fit_pct')} %",
     ]
     for name, entry in (("trolling motor", trolling), ("wing sail", wing)):
         text.append(

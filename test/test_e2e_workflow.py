@@ -113,7 +113,7 @@ def shortened_workflow(out: Path, domain_id: int) -> tuple[Any, dict[str, Any]]:
     model_file = identify_model(w, bags, order=None, observer_order=40)
     model = load_model(model_file, require_observer=True)
     assert [str(b.resolve()) for b in bags] == model.provenance["bags"]
-    controller_file = design(w, model_file, cross_track_max_m=0.3)
+    controller_file = design(w, model_file)
     load_controller(controller_file)
     entry = closed_loop(w, "trolling", controller_file, back_and_forth(ORIGIN_DEG, length_m=200.0, passes=1),
                         duration_s=110.0, sim={"initial_north_m": 3.0, "plant.seed": 5}, settle_s=30.0)

@@ -119,9 +119,11 @@ def test_design_tool_writes_the_y_max_family_and_pole_zero_plot(tmp_path):
     assert design.main([str(model_file), "-o", str(tmp_path / "c.yaml"), "--kind", "kinematic_lqr",
                         "--family-dir", str(out)]) == 0
     rows = (out / "family.txt").read_text().splitlines()[1:]
-    assert [float(r.split()[0]) for r in rows] == list(design.FAMILY_CROSS_TRACK_MAX_M)
+    assert [float(r.split()[0]) for r in rows] == sorted(set(design.FAMILY_CROSS_TRACK_MAX_M) | set(design.MARGIN_GRID_M))
     k1 = [float(r.split("[[")[1].split(",")[0]) for r in rows]
     assert k1 == sorted(k1, reverse=True)  # a looser cross-track bound, a smaller gain
     assert (out / "pole_zero.png").stat().st_size > 10_000
+    assert (out / "margins.png").stat().st_size > 10_000
+    assert all("DM" in r for r in rows)  # every design of the family with its margins
     assert design.main([str(tmp_path / "missing.yaml"), "-o", str(tmp_path / "x.yaml")]) == 2
     assert not (tmp_path / "x.yaml").exists()

@@ -156,13 +156,19 @@ def identify_model(w: Workflow, bags: Sequence[Path], *, order: int | None, obse
     return model_file
 
 
-def design(w: Workflow, model_file: Path, *, cross_track_max_m: float, design_speed_mps: float = 2.0) -> Path:
-    """Run the `design` executable: LQG controller file and the y_max family."""
+def design(w: Workflow, model_file: Path, *, cross_track_max_m: float | None = None,
+           design_speed_mps: float = 2.0) -> Path:
+    """Run the `design` executable: LQG controller file, its margins and the y_max family.
+
+    Without `cross_track_max_m` the tool picks the smallest y_max that keeps a
+    delay margin of one GNC period (and refuses, exit 2, when none does).
+    """
     controller_file = w.out / "controller.yaml"
-    out = _tool("design", [str(model_file), "-o", str(controller_file), "--kind", "lqg", "--cross-track-max-m",
-                           str(cross_track_max_m), "--design-speed-mps", str(design_speed_mps),
-                           "--family-dir", str(w.out / "design")])
-    for line in out.splitlines():
+    args = [str(model_file), "-o", str(controller_file), "--kind", "lqg", "--design-speed-mps", str(design_speed_mps),
+            "--family-dir", str(w.out / "design")]
+    if cross_track_max_m is not None:
+        args += ["--cross-track-max-m", str(cross_track_max_m)]
+    for line in _tool("design", args).splitlines():
         w.say(f"  {line}")
     return controller_file
 
@@ -215,7 +221,7 @@ def closed_loop(w: Workflow, name: str, controller_file: Path, lines: Sequence[G
     return entry
 
 
-def speed_comparison(w: Workflow, lqg: ControllerDesign, *, speeds_mps: Sequence[float], cross_track_max_m: float,
+def speed_comparison(w: Workflow, lqg: ControllerDesign, *, speeds_mps: Sequence[float],
                      kinematic_cross_track_max_m: float, paper_cross_track_max_m: float = 0.1,
                      design_speed_mps: float = 2.0, duration_s: float = 150.0, settle_s: float = 60.0) -> dict[str, Any]:
     """Section 3 on the simulated boat: cross-track std against speed per controller (inf: diverged).
@@ -241,7 +247,7 @@ def speed_comparison(w: Workflow, lqg: ControllerDesign, *, speeds_mps: Sequence
         f"kinematic LQR, fixed speed {design_speed_mps:g} m/s, y_max {kinematic_cross_track_max_m:g} m": (fixed, Normalization.NONE),
         f"kinematic LQR, velocity-invariant, y_max {kinematic_cross_track_max_m:g} m": (invariant(kinematic_cross_track_max_m), Normalization.EXACT),
         f"kinematic LQR, velocity-invariant, y_max {paper_cross_track_max_m:g} m": (invariant(paper_cross_track_max_m), Normalization.EXACT),
-        f"identified LQG, velocity-invariant, y_max {cross_track_max_m:g} m": (lqg, lqg.model.normalization),
+        f"identified LQG ({lqg_label(lqg)})": (lqg, lqg.model.normalization),
     }
     line = straight_line(ORIGIN_DEG, length_m=5000.0)
     table: dict[str, list[float]] = {}
@@ -257,6 +263,15 @@ def speed_comparison(w: Workflow, lqg: ControllerDesign, *, speeds_mps: Sequence
     plots.speed_sweep(np.array(speeds_mps), {k: np.array(v) for k, v in table.items()},
                       w.out / "figures" / "speed_comparison.png")
     return {"speeds_mps": list(speeds_mps), "cross_track_std_m": table}
+
+
+def lqg_label(design: ControllerDesign) -> str:
+    """What the design tool chose: y_max, estimator form, disturbance states, delay margin."""
+    p = design.provenance
+    aug = design.augmentation.names if design.augmentation is not None else ()
+    margin = (p.get("margins") or {}).get("delay_margin_s")
+    return (f"velocity-invariant, y_max {p.get('cross_track_max_m', float('nan')):g} m, {design.form.value} form, "
+            f"disturbances {list(aug) or 'none'}" + (f", delay margin {margin:.3f} s" if margin is not None else ""))
 
 
 def _law(design: ControllerDesign, kind: Normalization) -> Any:

@@ -12,7 +12,12 @@ command: the LQG's (eq. 30-31), an open-loop turn between lines, or the hold
 - a stamp equal to or older than the last one is refused and counted (no
   command for it);
 - after more than `max_gap_periods` periods without a measurement, and at a
-  new line or the end of a turn, the estimator is reset.
+  new line or the end of a turn, the estimator is reset (a rudder-trim
+  disturbance estimate is kept);
+- with disturbance states (core.disturbance), their estimates freeze while
+  the cross-track is clipped for an intercept and while the command
+  saturates (inside LqgController.step), and stay as they are through a
+  prediction: no wind-up through holds, turns or gaps.
 
 :class:`ControlLoop` is what the lqg_controller node adapts; it is tested
 here without rclpy.
@@ -27,6 +32,7 @@ from typing import cast
 
 import numpy as np
 
+from .disturbance import Disturbance
 from .guidance import Phase
 from .lqg import ControllerDesign, LqgController, TrackErrorValues, measurement
 from .shapes import FloatArray
@@ -112,6 +118,8 @@ class ControlLoop:
                 raise ValueError(f"{name} must be positive; found {value!r}")
         self.design = design
         self.controller = LqgController(design)
+        names = design.augmentation.names if design.augmentation is not None else ()
+        self.kept_disturbances = tuple(n for n in names if n == Disturbance.RUDDER_TRIM.value)
         self.dt_s = design.model.dt_s
         self.dt_ns = round(self.dt_s * 1e9)
         self.limit = design.rudder_rate_limit_rad_s
@@ -132,8 +140,12 @@ class ControlLoop:
         self.started = False  # the estimator has run at least once
 
     def reset(self, reason: str) -> None:
-        """Forget the estimate (a new line, the end of a turn, a long gap); counted once per estimate forgotten."""
-        self.controller.reset()
+        """Forget the estimate (a new line, the end of a turn, a long gap); counted once per estimate forgotten.
+
+        A rudder-trim estimate (a disturbance state of the design) is kept: the trim belongs to the boat, not
+        to the line; a cross-track drift belongs to the line and is forgotten with it.
+        """
+        self.controller.reset(keep=self.kept_disturbances)
         if self.active or not self.started:  # not again for an estimate a gap or a turn has already forgotten
             self.counters.resets += 1
             self.last_reset_reason = reason
@@ -199,7 +211,8 @@ class ControlLoop:
         self.line_id, self.phase = e.line_id, e.phase
         # ControlInput is frozen; the protocol only reads the fields
         y = measurement(cast(TrackErrorValues, e), normalized=self.normalized, cross_track_limit_m=self.cross_track_limit_m)
-        result = self.controller.step(y)
+        # far off the line (the cross-track clipped for an intercept) the disturbance estimates must not wind up
+        result = self.controller.step(y, hold=abs(e.cross_track_m) > self.cross_track_limit_m)
         if not math.isfinite(result.rudder_rate_rad_s) or not np.all(np.isfinite(result.x_hat_next)):
             self.reset("non-finite estimate")
             return self._hold(e, "controller produced a non-finite command; estimator reset", predicted)

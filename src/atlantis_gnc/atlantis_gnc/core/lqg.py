@@ -1,13 +1,41 @@
-"""The LQG line-tracking controller of section 6.1 (eq. 30-31), and the controller file.
+"""The LQG line-tracking controller of section 6.1 (eq. 30-31), its two estimator
+forms, the disturbance states, and the controller file.
 
-Each GNC step, with y(k) the speed-normalized measured outputs:
+Predictor form, the paper's (the command at k uses the estimate x_hat(k|k-1)):
 
-    u(k)       = sat(-K x_hat(k))                                  (eq. 30)
-    x_hat(k+1) = (A + G C) x_hat(k) + (B + G D) u(k) - G y(k)      (eq. 31)
+    u(k)         = sat(-K_a x_hat(k|k-1))                                  (eq. 30)
+    x_hat(k+1|k) = A_a x_hat + B_a u(k) - G_a (y(k) - C_a x_hat - D u(k))   (eq. 31)
 
-The saturated command propagates the estimator, so the estimate stays
-consistent with what the rudder was told. The same step runs the full-state
-kinematic LQR (eq. 22-25) for comparison: there x_hat is the measurement.
+Current form (the command at k uses the fix at k; Franklin, Powell and Workman,
+"Digital control of dynamic systems", sec. 8.3), with M = -A_a^-1 G_a so that
+the estimate propagates exactly as in the predictor form (same error
+dynamics A_a + G_a C_a):
+
+    x_hat(k|k)   = x_hat(k|k-1) + M (y(k) - C_a x_hat(k|k-1) - D u(k))
+    u(k)         = sat(-K_a x_hat(k|k))        (D u(k) solved for: u appears on both sides)
+    x_hat(k+1|k) = A_a x_hat(k|k) + B_a u(k)
+
+With no augmentation A_a, B_a, C_a, G_a, K_a are the identified A, B, C, G and
+the LQR's K. With disturbance states (:mod:`.disturbance`) x_hat = [x; d] and
+K_a = [K, K_d]. Anti-windup: while the command saturates, or the caller says
+the loop holds (``step(y, hold=True)``), the disturbance estimates are not
+updated (conditional integration; the base states then take the identified
+G alone, M_0 = -A^-1 G in the current form, so the prior still obeys eq. 31);
+they are always clamped to the augmentation's limits, and predict() keeps
+them as they are.
+
+Per GNC step, by stamps (what a caller such as core.control_loop does)::
+
+    controller.reset(keep=("rudder_trim",))   # new line / end of a turn (the trim is body-fixed)
+    controller.predict(u_in_force)            # once per missing period
+    r = controller.step(y, hold=clipped)      # hold: the measurement was clipped or will not be acted on
+    controller.command_sent(u_sent)           # only when the command sent differs from r.rudder_rate_rad_s
+
+The command actually sent (after saturation, a hold, a turn) propagates the
+estimator: :meth:`LqgController.command_sent` redoes the last propagation with
+it, :meth:`LqgController.predict` advances one period without a measurement.
+The same step runs the full-state kinematic LQR (eq. 22-25) for comparison:
+there x_hat is the measurement.
 """
 
 from __future__ import annotations
@@ -15,14 +43,15 @@ from __future__ import annotations
 import enum
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
-from .errors import DesignError, ModelFileError, ShapeError
+from .disturbance import Augmentation, DisturbanceSpec, augment
+from .errors import AtlantisGncError, DesignError, ModelFileError, NonFiniteError, ShapeError
 from .files import read_versioned_yaml, require_keys, write_versioned_yaml, yaml_safe
 from .lqr import BrysonWeights, design_lqr, is_stable
 from .shapes import FloatArray, as_matrix, as_vector
@@ -30,10 +59,13 @@ from .statespace import StateSpaceModel
 
 __all__ = [
     "ControllerKind",
+    "EstimatorForm",
     "ControllerDesign",
     "LqgStepResult",
     "LqgController",
+    "LqgSequenceError",
     "lqg_step",
+    "propagate",
     "TrackErrorValues",
     "measurement",
     "design_controller",
@@ -41,7 +73,15 @@ __all__ = [
     "load_controller",
     "CONTROLLER_FILE_FORMAT",
     "CONTROLLER_FILE_VERSION",
+    "ACTUATOR_RUDDER_RATE_LIMIT_RAD_S",
 ]
+
+ACTUATOR_RUDDER_RATE_LIMIT_RAD_S = 0.4364
+"""Largest rudder rate the actuator accepts, rad/s: the range of signal
+rudder_rate_rad_s of message 512 (the rudder command) in the CAN database,
+src/atlantis_can_bridge/atlantis_can_bridge/data/atlantis.dbc ([-0.4364|0.4364]),
+i.e. 25 deg/s. A controller file asking for more is refused."""
+
 
 class TrackErrorValues(Protocol):
     """What the controller reads of a track error (atlantis_msgs/TrackError or guidance.TrackError)."""
@@ -69,7 +109,9 @@ def measurement(error: TrackErrorValues, *, normalized: bool, cross_track_limit_
 
 
 CONTROLLER_FILE_FORMAT = "atlantis_gnc/controller"
-CONTROLLER_FILE_VERSION = 1
+CONTROLLER_FILE_VERSION = 2
+"""Version 2 adds `form` and `augmentation`; version 1 files (predictor form, no augmentation) still load."""
+_READABLE_VERSIONS = (2, 1)
 
 
 class ControllerKind(enum.IntEnum):
@@ -79,12 +121,26 @@ class ControllerKind(enum.IntEnum):
     KINEMATIC_LQR = 1
 
 
+class EstimatorForm(enum.Enum):
+    """Which estimate the command uses: x_hat(k|k-1) (the paper's) or x_hat(k|k)."""
+
+    PREDICTOR = "predictor"
+    CURRENT = "current"
+
+
+class LqgSequenceError(AtlantisGncError, RuntimeError):
+    """A controller call out of sequence (command_sent without a step to correct)."""
+
+
 @dataclass(frozen=True)
 class ControllerDesign:
-    """A model, its LQR gain K (m, n) and the rudder-rate limit (rad/s).
+    """A model, its LQR gain K (m, n), the rudder-rate limit (rad/s), the estimator form and the disturbance states.
 
     For LQG the model carries the observer gain G. For the kinematic LQR the
-    model's outputs are its states (C = I) and no estimator runs.
+    model's outputs are its states (C = I) and no estimator runs (no form, no
+    augmentation). `k` is the gain on the model's states; with an
+    augmentation the command also feeds forward the disturbance estimates
+    (`augmentation.k_d`).
     """
 
     kind: ControllerKind
@@ -93,85 +149,235 @@ class ControllerDesign:
     rudder_rate_limit_rad_s: float
     weights: BrysonWeights | None = None
     provenance: Mapping[str, Any] = field(default_factory=dict)
+    form: EstimatorForm = EstimatorForm.PREDICTOR
+    augmentation: Augmentation | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kind", ControllerKind(self.kind))
+        object.__setattr__(self, "form", EstimatorForm(self.form))
         object.__setattr__(self, "k", as_matrix("K", self.k, (self.model.n_inputs, self.model.n_states)))
         object.__setattr__(self, "provenance", dict(self.provenance))
         if not self.model.is_discrete:
             raise DesignError("the controller runs at the GNC period: its model must be discrete (dt_s > 0)")
-        if not (np.isfinite(self.rudder_rate_limit_rad_s) and self.rudder_rate_limit_rad_s > 0):
-            raise DesignError(f"rudder_rate_limit_rad_s must be positive; found {self.rudder_rate_limit_rad_s!r}")
+        limit = self.rudder_rate_limit_rad_s
+        if not (isinstance(limit, (int, float)) and math.isfinite(limit) and limit > 0):
+            raise DesignError(f"rudder_rate_limit_rad_s must be positive; found {limit!r}")
+        if limit > ACTUATOR_RUDDER_RATE_LIMIT_RAD_S:
+            raise DesignError(f"rudder_rate_limit_rad_s must be at most the actuator's {ACTUATOR_RUDDER_RATE_LIMIT_RAD_S} "
+                              f"rad/s (the CAN database); found {limit!r}")
         if self.kind is ControllerKind.LQG:
             if self.model.g is None:
                 raise DesignError("an LQG design needs a model with an observer gain G")
             if not self.model.is_observer_stable():
                 raise DesignError("an LQG design needs A + G C stable")
-        elif not np.allclose(self.model.c, np.eye(self.model.n_states)) or self.model.n_outputs != self.model.n_states:
-            raise DesignError("a kinematic LQR needs every state measured (C = I)")
+            if self.augmentation is not None:
+                self.augmentation.check_against(self.model)
+            if self.form is EstimatorForm.CURRENT:
+                a_a = self.matrices()[0]
+                if np.linalg.cond(a_a) > 1e12:
+                    raise DesignError("the current estimator form needs an invertible A (M = -A^-1 G)")
+        else:
+            if not np.allclose(self.model.c, np.eye(self.model.n_states)) or self.model.n_outputs != self.model.n_states:
+                raise DesignError("a kinematic LQR needs every state measured (C = I)")
+            if self.augmentation is not None or self.form is not EstimatorForm.PREDICTOR:
+                raise DesignError("a kinematic LQR has no estimator: no augmentation, form predictor")
 
     @property
     def closed_loop_poles(self) -> FloatArray:
+        """Eigenvalues of A - B K on the base model (the disturbance modes are not controllable: they are fed forward)."""
         return np.linalg.eigvals(self.model.a - self.model.b @ self.k)
+
+    @property
+    def n_estimates(self) -> int:
+        """Length of x_hat: the model's states plus the disturbances."""
+        return self.model.n_states + (0 if self.augmentation is None else self.augmentation.n_disturbances)
+
+    def matrices(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(A_a, B_a, C_a, G_a, K_a) of the estimator and command (the base matrices without augmentation)."""
+        m = self.model
+        if self.augmentation is None:
+            g = np.zeros((m.n_states, m.n_outputs)) if m.g is None else m.g
+            return m.a, m.b, m.c, g, self.k
+        return self.augmentation.matrices(m, self.k)
+
+    def current_gain(self) -> FloatArray:
+        """M = -A_a^-1 G_a of the current form (n_a, q)."""
+        a_a, _, _, g_a, _ = self.matrices()
+        gain: FloatArray = -np.linalg.solve(a_a, g_a)
+        return gain
+
+    def estimator_poles(self) -> FloatArray:
+        """Eigenvalues of A_a + G_a C_a (both forms share them)."""
+        a_a, _, c_a, g_a, _ = self.matrices()
+        return np.linalg.eigvals(a_a + g_a @ c_a)
 
 
 @dataclass(frozen=True)
 class LqgStepResult:
-    """One step: the command, whether it saturated, the next estimate, the innovation."""
+    """One step: the command, whether it saturated, the next estimate, the innovation.
+
+    `raw_rudder_rate_rad_s` is the command before saturation; `x_hat_filtered`
+    the estimate the command used (x_hat(k|k-1) in the predictor form,
+    x_hat(k|k) in the current form); `disturbances_frozen` says whether the
+    disturbance estimates were held this step (saturation or hold).
+    """
 
     rudder_rate_rad_s: float
     saturated: bool
     x_hat_next: FloatArray
     innovation: FloatArray
+    raw_rudder_rate_rad_s: float = 0.0
+    x_hat_filtered: FloatArray | None = None
+    disturbances_frozen: bool = False
 
 
-def lqg_step(design: ControllerDesign, x_hat: FloatArray, y: FloatArray) -> LqgStepResult:
-    """Eq. (30)-(31) for one sample. x_hat (n,), y (q,) in the model's units."""
+def _clamp(design: ControllerDesign, x: FloatArray) -> FloatArray:
+    aug = design.augmentation
+    if aug is None:
+        return x
+    n = design.model.n_states
+    x = x.copy()
+    x[n:] = np.clip(x[n:], -aug.limit, aug.limit)
+    return x
+
+
+def propagate(design: ControllerDesign, x_prior: FloatArray, y: FloatArray, u: float, *, freeze: bool) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(x_hat(k+1|k), x_hat used for the command, innovation) for a given command u at step k.
+
+    x_prior is x_hat(k|k-1) (n_a,), y (q,) in the model's units. With `freeze`
+    the disturbance estimates keep their prior value.
+    """
+    a_a, b_a, c_a, g_a, _ = design.matrices()
+    n = design.model.n_states
+    u_vec = np.array([u])
+    innovation = y - (c_a @ x_prior + design.model.d @ u_vec)
+    if design.form is EstimatorForm.PREDICTOR:
+        x_next = a_a @ x_prior + b_a @ u_vec - g_a @ innovation                       # eq. 31
+        if freeze:
+            x_next[n:] = x_prior[n:]
+        return _clamp(design, x_next), x_prior, innovation
+    if freeze:
+        # base update alone, M_0 = -A^-1 G, so that the prior again obeys eq. 31 with d frozen
+        x_post = x_prior.copy()
+        x_post[:n] -= np.linalg.solve(design.model.a, g_a[:n]) @ innovation
+    else:
+        x_post = _clamp(design, x_prior + design.current_gain() @ innovation)
+    return a_a @ x_post + b_a @ u_vec, x_post, innovation
+
+
+def lqg_step(design: ControllerDesign, x_hat: FloatArray, y: FloatArray, *, hold: bool = False) -> LqgStepResult:
+    """One GNC step of the form the design says. x_hat = x_hat(k|k-1) (n_a,), y (q,) in the model's units.
+
+    `hold` freezes the disturbance estimates for this step (the caller will
+    not send the command: a hold, a clipped measurement); saturation freezes
+    them too.
+    """
     model = design.model
     y = as_vector("y", y, model.n_outputs)
     limit = design.rudder_rate_limit_rad_s
     if design.kind is ControllerKind.KINEMATIC_LQR:
         raw = float(-(design.k @ y)[0])
         u = float(np.clip(raw, -limit, limit))
-        return LqgStepResult(u, abs(raw) > limit, y.copy(), np.zeros(model.n_outputs))
-    x_hat = as_vector("x_hat", x_hat, model.n_states)
-    g = np.asarray(model.g)  # present: checked on construction
-    raw = float(-(design.k @ x_hat)[0])                                   # eq. 30
+        return LqgStepResult(u, abs(raw) > limit, y.copy(), np.zeros(model.n_outputs), raw, y.copy(), False)
+    x_hat = as_vector("x_hat", x_hat, design.n_estimates)
+    _, _, c_a, _, k_a = design.matrices()
+    if design.form is EstimatorForm.PREDICTOR:
+        raw = float(-(k_a @ x_hat)[0])                                                  # eq. 30
+    else:
+        m_gain = design.current_gain()
+        # u = -K_a (x + M (y - C_a x - D u))  =>  (1 - K_a M D) u = -K_a (x + M (y - C_a x))
+        loop = 1.0 - float((k_a @ m_gain @ model.d)[0, 0])
+        raw = float(-(k_a @ (x_hat + m_gain @ (y - c_a @ x_hat)))[0]) / loop
     u = float(np.clip(raw, -limit, limit))
-    u_vec = np.array([u])
-    innovation = y - (model.c @ x_hat + model.d @ u_vec)
-    x_next = model.a @ x_hat + model.b @ u_vec - g @ innovation           # eq. 31
-    return LqgStepResult(u, abs(raw) > limit, x_next, innovation)
+    saturated = abs(raw) > limit
+    freeze = bool(hold or saturated)
+    x_next, x_used, innovation = propagate(design, x_hat, y, u, freeze=freeze)
+    return LqgStepResult(u, saturated, x_next, innovation, raw, x_used, freeze)
 
 
 class LqgController:
-    """Stateful wrapper of :func:`lqg_step` with reset; keeps the last innovation."""
+    """Stateful wrapper of :func:`lqg_step`: reset, step, command_sent, predict.
+
+    Per GNC step, by stamps: ``predict(u_sent)`` for each period without a
+    valid fix, then ``step(y)``; when the command sent differs from the one
+    returned (a hold, a turn, another limit), ``command_sent(u_sent)``.
+    `x_hat` is always x_hat(k+1|k), the prior of the next step (n_a,).
+    """
 
     def __init__(self, design: ControllerDesign) -> None:
         self.design = design
-        self.x_hat = np.zeros(design.model.n_states)
+        self.x_hat = np.zeros(design.n_estimates)
         self.last: LqgStepResult | None = None
+        self._pending: tuple[FloatArray, FloatArray, bool] | None = None
 
-    def reset(self) -> None:
-        self.x_hat = np.zeros(self.design.model.n_states)
+    def reset(self, *, keep: Iterable[str] = ()) -> None:
+        """Zero the estimate; keep the disturbance estimates named in `keep` (e.g. "rudder_trim" across lines)."""
+        aug = self.design.augmentation
+        keep = set(keep)
+        unknown = keep - set(aug.names if aug is not None else ())
+        if unknown:
+            raise ValueError(f"reset can keep only this controller's disturbances "
+                             f"{list(aug.names) if aug else []}; found {sorted(unknown)}")
+        x = np.zeros(self.design.n_estimates)
+        if aug is not None:
+            n = self.design.model.n_states
+            for i, name in enumerate(aug.names):
+                if name in keep:
+                    x[n + i] = self.x_hat[n + i]
+        self.x_hat = x
         self.last = None
+        self._pending = None
 
-    def step(self, y: FloatArray) -> LqgStepResult:
-        result = lqg_step(self.design, self.x_hat, y)
+    @property
+    def disturbance_estimates(self) -> dict[str, float]:
+        """Name -> current estimate in model units (rudder_trim rad; cross_track_drift Y-units per s)."""
+        aug = self.design.augmentation
+        if aug is None:
+            return {}
+        n = self.design.model.n_states
+        return {name: float(self.x_hat[n + i]) for i, name in enumerate(aug.names)}
+
+    def step(self, y: FloatArray, *, hold: bool = False) -> LqgStepResult:
+        prior = self.x_hat
+        result = lqg_step(self.design, prior, y, hold=hold)
         self.x_hat = result.x_hat_next
         self.last = result
+        self._pending = (prior, as_vector("y", y, self.design.model.n_outputs), result.disturbances_frozen)
         return result
 
-    def predict(self, rudder_rate_rad_s: float) -> None:
-        """Advance the estimate one GNC period without a measurement: x_hat+ = A x_hat + B u.
+    def command_sent(self, rudder_rate_rad_s: float, *, hold: bool | None = None) -> None:
+        """Redo the last step's propagation with the command actually sent (after a hold, a turn, a clamp).
 
-        `rudder_rate_rad_s` is the command that was actually sent for the
-        missing sample. The kinematic LQR has no estimator: nothing to do.
+        `hold` (default: as the step decided) freezes the disturbance estimates.
+        Idempotent; a no-op for the kinematic LQR.
+
+        Raises
+        ------
+        LqgSequenceError
+            Without a step since the last reset or predict.
         """
         if self.design.kind is ControllerKind.KINEMATIC_LQR:
             return
-        model = self.design.model
-        self.x_hat = model.a @ self.x_hat + model.b @ np.array([float(rudder_rate_rad_s)])
+        if self._pending is None:
+            raise LqgSequenceError("command_sent corrects the last step; found no step since the last reset or predict")
+        u = float(rudder_rate_rad_s)
+        if not math.isfinite(u):
+            raise NonFiniteError(f"command_sent needs a finite command; found {u!r}")
+        prior, y, frozen = self._pending
+        self.x_hat, _, _ = propagate(self.design, prior, y, u, freeze=frozen if hold is None else bool(hold or frozen))
+
+    def predict(self, rudder_rate_rad_s: float) -> None:
+        """Advance the estimate one GNC period without a measurement: x_hat+ = A_a x_hat + B_a u.
+
+        `rudder_rate_rad_s` is the command that was actually sent for the
+        missing sample. The disturbance estimates stay as they are (bounded).
+        The kinematic LQR has no estimator: nothing to do.
+        """
+        if self.design.kind is ControllerKind.KINEMATIC_LQR:
+            return
+        a_a, b_a, _, _, _ = self.design.matrices()
+        self.x_hat = a_a @ self.x_hat + b_a @ np.array([float(rudder_rate_rad_s)])
+        self._pending = None
 
 
 def design_controller(
@@ -183,29 +389,38 @@ def design_controller(
     azimuth_max: float = float("inf"),
     rudder_angle_max: float = float("inf"),
     kind: ControllerKind = ControllerKind.LQG,
+    form: EstimatorForm = EstimatorForm.PREDICTOR,
+    disturbances: DisturbanceSpec | None = None,
     provenance: Mapping[str, Any] | None = None,
 ) -> ControllerDesign:
     """LQR by Bryson's rule on the first three outputs (cross-track, azimuth, rudder), eq. (29).
 
     The maxima are in the model's output units (for an EXACT-normalized model
-    the cross-track maximum is y_max / V^2 at the design speed).
+    the cross-track maximum is y_max / V^2 at the design speed). `form` and
+    `disturbances` (LQG only) choose the estimator form and the disturbance
+    states (:func:`.disturbance.augment`); the defaults are the paper's
+    controller.
     """
     if model.n_outputs != 3:
         raise ShapeError(f"the line-tracking design needs 3 outputs (Y, psi, delta); the model has {model.n_outputs}")
     weights = BrysonWeights((cross_track_max, azimuth_max, rudder_angle_max), (rudder_rate_max_rad_s,))
     lqr = design_lqr(model, weights)
+    augmentation = None
+    if disturbances is not None and ControllerKind(kind) is ControllerKind.LQG:
+        augmentation = augment(model, lqr.k, disturbances)
     return ControllerDesign(
         kind=kind, model=model, k=lqr.k,
         rudder_rate_limit_rad_s=rudder_rate_max_rad_s if rudder_rate_limit_rad_s is None else rudder_rate_limit_rad_s,
-        weights=weights, provenance=dict(provenance or {}),
+        weights=weights, provenance=dict(provenance or {}), form=form, augmentation=augmentation,
     )
 
 
 def save_controller(path: str | os.PathLike[str], design: ControllerDesign) -> Path:
-    """Write the controller file: kind, K, limit, weights and the whole model."""
+    """Write the controller file (version 2): kind, form, K, limit, weights, augmentation and the whole model."""
     content: dict[str, Any] = {
         "controller": {
             "kind": design.kind.name.lower(),
+            "form": design.form.value,
             "k": design.k.tolist(),
             "rudder_rate_limit_rad_s": design.rudder_rate_limit_rad_s,
             "weights": None if design.weights is None else {
@@ -213,6 +428,7 @@ def save_controller(path: str | os.PathLike[str], design: ControllerDesign) -> P
                 "input_max": list(design.weights.input_max),
             },
             "closed_loop_poles": [[float(p.real), float(p.imag)] for p in design.closed_loop_poles],
+            "augmentation": None if design.augmentation is None else design.augmentation.to_dict(),
         },
         "model": design.model.to_dict(),
         "provenance": yaml_safe({**design.model.provenance, **design.provenance}),
@@ -220,13 +436,41 @@ def save_controller(path: str | os.PathLike[str], design: ControllerDesign) -> P
     return write_versioned_yaml(path, content, file_format=CONTROLLER_FILE_FORMAT, version=CONTROLLER_FILE_VERSION)
 
 
+def _read(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The file's mapping, for any readable version; the error names the versions accepted."""
+    try:
+        return read_versioned_yaml(path, file_format=CONTROLLER_FILE_FORMAT, version=CONTROLLER_FILE_VERSION)
+    except ModelFileError as newest:
+        if "version" not in str(newest):
+            raise
+        for version in _READABLE_VERSIONS[1:]:
+            try:
+                return read_versioned_yaml(path, file_format=CONTROLLER_FILE_FORMAT, version=version)
+            except ModelFileError:
+                continue
+        accepted = " or ".join(map(str, sorted(_READABLE_VERSIONS)))
+        raise ModelFileError(str(newest).replace(f"version {CONTROLLER_FILE_VERSION};", f"version {accepted};")) from newest
+
+
+def _weights(path: str | os.PathLike[str], w: Any) -> BrysonWeights | None:
+    if not w:
+        return None
+    try:
+        return BrysonWeights(tuple(float(v) for v in w["output_max"]), tuple(float(v) for v in w["input_max"]))
+    except (KeyError, TypeError, ValueError, DesignError) as exc:
+        raise ModelFileError(f"{path}: 'weights' must be a mapping with output_max and input_max lists of positive "
+                             f"numbers; found {w!r} ({exc})") from exc
+
+
 def load_controller(path: str | os.PathLike[str]) -> ControllerDesign:
-    """Read and check a controller file; ModelFileError names the file and the failed check.
+    """Read and check a controller file (version 1 or 2); ModelFileError names the file and the failed check.
 
     Checks: format and version, the model's checks (:func:`.statespace.load_model`),
-    K's shape and finiteness, a positive limit, and a stable closed loop A - B K.
+    K's shape and finiteness, a positive limit within the actuator's, the
+    weights, the form, the augmentation's shapes, and stable A - B K and
+    estimator A_a + G_a C_a.
     """
-    data = read_versioned_yaml(path, file_format=CONTROLLER_FILE_FORMAT, version=CONTROLLER_FILE_VERSION)
+    data = _read(path)
     require_keys(path, "file", data, ("controller", "model"))
     section = require_keys(path, "controller", data["controller"], ("kind", "k", "rudder_rate_limit_rad_s"))
     model = StateSpaceModel.from_dict(data["model"], source=str(path)).replace(provenance=data.get("provenance") or {})
@@ -234,18 +478,28 @@ def load_controller(path: str | os.PathLike[str]) -> ControllerDesign:
         kind = ControllerKind[str(section["kind"]).upper()]
     except KeyError as exc:
         raise ModelFileError(f"{path}: controller kind must be lqg or kinematic_lqr; found {section['kind']!r}") from exc
-    weights = None
-    if section.get("weights"):
-        w = section["weights"]
-        weights = BrysonWeights(tuple(float(v) for v in w["output_max"]), tuple(float(v) for v in w["input_max"]))
     try:
+        form = EstimatorForm(section.get("form") or EstimatorForm.PREDICTOR.value)
+    except ValueError as exc:
+        raise ModelFileError(f"{path}: controller form must be predictor or current; found {section.get('form')!r}") from exc
+    weights = _weights(path, section.get("weights"))
+    augmentation = None
+    if section.get("augmentation") is not None:
+        augmentation = Augmentation.from_dict(section["augmentation"], source=str(path))
+    try:
+        limit = section["rudder_rate_limit_rad_s"]
+        if isinstance(limit, bool) or not isinstance(limit, (int, float)):
+            raise DesignError(f"rudder_rate_limit_rad_s must be a number; found {limit!r}")
         design = ControllerDesign(
-            kind=kind, model=model, k=section["k"],
-            rudder_rate_limit_rad_s=float(section["rudder_rate_limit_rad_s"]), weights=weights,
+            kind=kind, model=model, k=section["k"], rudder_rate_limit_rad_s=float(limit), weights=weights,
+            form=form, augmentation=augmentation,
         )
-    except (DesignError, ShapeError, ValueError, TypeError) as exc:
+    except (DesignError, ShapeError, NonFiniteError, ValueError, TypeError) as exc:
         raise ModelFileError(f"{path}: invalid controller: {exc}") from exc
     if not is_stable(design.closed_loop_poles, dt_s=model.dt_s):
         radius = float(np.max(np.abs(design.closed_loop_poles)))
         raise ModelFileError(f"{path}: the closed loop A - B K is not stable (spectral radius {radius:.4f})")
+    if kind is ControllerKind.LQG and not is_stable(design.estimator_poles(), dt_s=model.dt_s):
+        radius = float(np.max(np.abs(design.estimator_poles())))
+        raise ModelFileError(f"{path}: the estimator A_a + G_a C_a is not stable (spectral radius {radius:.4f})")
     return design

@@ -1,14 +1,30 @@
-"""design: model file in, controller file out (LQR by Bryson's rule on the outputs, eq. 29).
+"""design: model file in, controller file out (LQR by Bryson's rule on the outputs, eq. 29), with margins.
 
-    atlantis-design MODEL.yaml -o CONTROLLER.yaml [--cross-track-max-m 0.1] [--design-speed-mps 2]
-                    [--family-dir DIR]
+    atlantis-design MODEL.yaml -o CONTROLLER.yaml [--cross-track-max-m Y] [--rudder-angle-max-deg 10] [--design-speed-mps 2]
+                    [--form current|predictor] [--disturbances rudder_trim|both|cross_track_drift|none]
+                    [--latency-s 0.02] [--force] [--family-dir DIR]
 
-With --family-dir it also designs the family over y_max from 0.01 to 1 m,
-writes family.txt (K and closed-loop poles per y_max) and the pole-zero plot
-of Fig. 10 (closed-loop poles of the family, zeros of the plant from the
-rudder-rate command to the cross-track).
+For every design it prints K, the closed-loop poles and the loop's gain, phase
+and delay margins (loop broken at the rudder-rate input, on the identified
+model with the modelled command latency: :mod:`atlantis_gnc.core.margins`).
+It refuses (exit 2) a design whose delay margin is below one GNC period, or
+whose gains steer away from the line, unless --force. Without
+--cross-track-max-m the y_max is the smallest of MARGIN_GRID_M that keeps
+that delay margin.
 
-The cost is on cross-track only by default (psi_max = inf). For a
+By default the LQG carries the rudder-trim disturbance state
+(:mod:`atlantis_gnc.core.disturbance`; --disturbances both adds the
+cross-track drift) and uses the current estimator form; --form predictor
+--disturbances none gives the paper's controller.
+
+With --family-dir it also designs the family over y_max, writes family.txt
+(K, closed-loop poles and margins per y_max), the pole-zero plot of Fig. 10
+(closed-loop poles, zeros of the plant from the rudder-rate command to the
+cross-track) and margins.png (gain, phase and delay margins over y_max).
+
+The cost is on cross-track and, beyond the paper, on the rudder angle
+(delta_max 10 deg: it buys delay margin; --rudder-angle-max-deg inf for the
+paper's cross-track-only cost), none on the azimuth (psi_max = inf). For a
 speed-normalized model the cross-track maximum is converted at the design
 speed (EXACT: y_max / V^2); with EXACT normalization the resulting controller
 is the same at every speed, which is the point of eq. (26)-(28).
@@ -19,20 +35,59 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import scipy.signal
 
-from atlantis_gnc.core.errors import AtlantisGncError
-from atlantis_gnc.core.lqg import ControllerDesign, ControllerKind, design_controller, save_controller
+from atlantis_gnc.core.disturbance import Disturbance, DisturbanceSpec
+from atlantis_gnc.core.errors import AtlantisGncError, DesignError
+from atlantis_gnc.core.lqg import (
+    ControllerDesign,
+    ControllerKind,
+    EstimatorForm,
+    LqgController,
+    design_controller,
+    save_controller,
+)
+from atlantis_gnc.core.margins import DEFAULT_LATENCY_S, DesignMargins, MarginError, loop_margins, require_delay_margin
+from atlantis_gnc.core.model_checks import physical_signs
 from atlantis_gnc.core.normalization import Normalization
 from atlantis_gnc.core.statespace import StateSpaceModel, load_model
 
-__all__ = ["main", "normalized_cross_track_max", "FAMILY_CROSS_TRACK_MAX_M", "design_family", "plant_zeros"]
+__all__ = ["main", "normalized_cross_track_max", "FAMILY_CROSS_TRACK_MAX_M", "MARGIN_GRID_M", "design_family",
+           "plant_zeros", "margin_family", "default_cross_track_max", "steers_toward_line", "SteeringError",
+           "DEFAULT_FORM", "DEFAULT_RUDDER_ANGLE_MAX_DEG", "default_disturbances"]
 
 FAMILY_CROSS_TRACK_MAX_M = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 """The y_max of the design family, m (Fig. 10)."""
+MARGIN_GRID_M = (0.05, 0.075, 0.1, 0.125, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
+"""The y_max searched for the default: the smallest keeping a delay margin of one GNC period, m."""
+DEFAULT_RUDDER_ANGLE_MAX_DEG = 10.0
+"""Bryson delta_max of the tool's default design, deg: a cost on the rudder angle that buys delay margin
+(bench/bench_control.py: the smallest y_max keeping one period goes from 0.15 m to 0.1 m)."""
+DEFAULT_FORM = EstimatorForm.CURRENT
+"""The estimator form of the tool's default design (chosen by the offline lockstep bench: bench/bench_control.py)."""
+
+
+def default_disturbances(design_speed_mps: float, *, rudder_trim: bool = True, cross_track_drift: bool = False) -> DisturbanceSpec | None:
+    """The tool's disturbance states, sized at `design_speed_mps`; None for neither.
+
+    The rudder trim by default; the cross-track drift only when asked: the
+    azimuth error comes from the GPS course, so a current or leeway already
+    shows in it and the drift state has nothing left to explain but the slow
+    GPS error, which it then follows (bench/bench_control.py: with it, the
+    STE std grows by 0.01-0.02 m, or, with a slow walk, the offset takes
+    minutes to settle).
+    """
+    kinds = tuple(k for k, on in ((Disturbance.RUDDER_TRIM, rudder_trim), (Disturbance.CROSS_TRACK_DRIFT, cross_track_drift)) if on)
+    return DisturbanceSpec(disturbances=kinds, design_speed_mps=design_speed_mps) if kinds else None
+
+
+class SteeringError(DesignError):
+    """A controller that steers the kinematic boat (eq. 22) away from the line: its model's signs are not physical."""
 
 
 def normalized_cross_track_max(cross_track_max_m: float, design_speed_mps: float, kind: Normalization) -> float:
@@ -41,14 +96,100 @@ def normalized_cross_track_max(cross_track_max_m: float, design_speed_mps: float
 
 
 def design_family(model: StateSpaceModel, *, kind: ControllerKind, design_speed_mps: float, rudder_rate_max_rad_s: float,
-                  cross_track_max_m: tuple[float, ...] = FAMILY_CROSS_TRACK_MAX_M) -> list[tuple[float, ControllerDesign]]:
+                  cross_track_max_m: tuple[float, ...] = FAMILY_CROSS_TRACK_MAX_M,
+                  form: EstimatorForm = EstimatorForm.PREDICTOR,
+                  disturbances: DisturbanceSpec | None = None,
+                  rudder_angle_max_rad: float = math.inf) -> list[tuple[float, ControllerDesign]]:
     """(y_max m, design) for each y_max of the family."""
     return [
         (y_max, design_controller(
             model, cross_track_max=normalized_cross_track_max(y_max, design_speed_mps, model.normalization),
-            rudder_rate_max_rad_s=rudder_rate_max_rad_s, kind=kind))
+            rudder_rate_max_rad_s=rudder_rate_max_rad_s, kind=kind, rudder_angle_max=rudder_angle_max_rad,
+            form=form if kind is ControllerKind.LQG else EstimatorForm.PREDICTOR,
+            disturbances=disturbances if kind is ControllerKind.LQG else None))
         for y_max in cross_track_max_m
     ]
+
+
+def margin_family(family: Sequence[tuple[float, ControllerDesign]], *, latency_s: float = DEFAULT_LATENCY_S
+                  ) -> list[tuple[float, ControllerDesign, DesignMargins | None]]:
+    """Each design of `family` with its margins (None where the design failed to give any)."""
+    out: list[tuple[float, ControllerDesign, DesignMargins | None]] = []
+    for y_max, d in family:
+        try:
+            out.append((y_max, d, loop_margins(d, latency_s=latency_s)))
+        except (AtlantisGncError, ValueError, np.linalg.LinAlgError):
+            out.append((y_max, d, None))
+    return out
+
+
+def default_cross_track_max(model: StateSpaceModel, *, kind: ControllerKind, design_speed_mps: float,
+                            rudder_rate_max_rad_s: float, form: EstimatorForm, disturbances: DisturbanceSpec | None,
+                            latency_s: float = DEFAULT_LATENCY_S, grid_m: Sequence[float] = MARGIN_GRID_M,
+                            rudder_angle_max_rad: float = math.inf) -> tuple[float, ControllerDesign, DesignMargins]:
+    """The smallest y_max of `grid_m` whose design keeps a delay margin of one GNC period and steers to the line.
+
+    Raises
+    ------
+    MarginError
+        When no y_max of the grid does.
+    """
+    minimum = model.dt_s
+    best: tuple[float, float] = (-math.inf, math.nan)
+    failure = ""
+    for y_max in sorted(grid_m):
+        try:
+            design = design_family(model, kind=kind, design_speed_mps=design_speed_mps, rudder_rate_max_rad_s=rudder_rate_max_rad_s,
+                                   cross_track_max_m=(y_max,), form=form, disturbances=disturbances,
+                                   rudder_angle_max_rad=rudder_angle_max_rad)[0][1]
+            margins = loop_margins(design, latency_s=latency_s)
+        except AtlantisGncError as exc:
+            failure = f"; the design failed at y_max {y_max:g} m: {exc}"
+            continue
+        if margins.closed_loop_stable and margins.delay_margin_s >= minimum and steers_toward_line(
+                design, design_speed_mps=design_speed_mps):
+            return y_max, design, margins
+        best = max(best, (margins.delay_margin_s, y_max))
+    raise MarginError(f"no y_max in {list(grid_m)} m keeps a delay margin of {minimum:g} s with latency {latency_s:g} s; "
+                      + (f"the best was {best[0]:.3f} s at y_max {best[1]:g} m" if math.isfinite(best[0]) else "no design")
+                      + failure)
+
+
+def steers_toward_line(design: ControllerDesign, *, design_speed_mps: float = 2.0, seconds: float = 90.0) -> bool:
+    """Whether the controller brings the paper's kinematic boat (eq. 22 / 28) back from a cross-track offset.
+
+    The identified model's coordinates and signs come from data; the
+    kinematic model's are physics (delta > 0 turns to port, dY/dt = V psi).
+    The controller, with its own estimator on its own model, closes the loop
+    on the kinematic model (normalized as the design's model is, sampled at
+    its period) from Y = 0.2 m at `design_speed_mps`: it must never exceed
+    five times that, and end (the last 20 s) within half of it. A sign error
+    diverges; a lag the kinematic model lacks only slows the return. A model with a flipped sign gives a controller that is
+    fine on its model and steers away on the boat: no pole or margin
+    reveals it, this does.
+    """
+    from atlantis_gnc.core.kinematic import discretize, kinematic_model, normalized_kinematic_model
+
+    norm = design.model.normalization
+    v = design_speed_mps
+    if norm is Normalization.NONE:
+        boat = kinematic_model(speed_mps=v)
+    else:
+        boat = normalized_kinematic_model(normalization=norm, speed_mps=v)
+    boat = discretize(boat, design.model.dt_s)
+    x = np.array([0.2 / v**norm.cross_track_power, 0.0, 0.0])
+    start = abs(x[0])
+    controller = LqgController(design)
+    steps = max(1, round(seconds / design.model.dt_s))
+    tail = []
+    for k in range(steps):
+        u = controller.step(boat.c @ x).rudder_rate_rad_s
+        x = boat.a @ x + boat.b[:, 0] * u
+        if not np.all(np.isfinite(x)) or abs(x[0]) > 5 * start:
+            return False
+        if k >= steps - round(20.0 / design.model.dt_s):
+            tail.append(abs(x[0]))
+    return bool(np.mean(tail) < 0.5 * start)
 
 
 def plant_zeros(model: StateSpaceModel) -> np.ndarray:
@@ -58,16 +199,35 @@ def plant_zeros(model: StateSpaceModel) -> np.ndarray:
     return np.roots(coefficients) if coefficients.size > 1 else np.zeros(0)
 
 
-def write_family(out_dir: Path, model: StateSpaceModel, family: list[tuple[float, ControllerDesign]]) -> None:
+def describe(design: ControllerDesign, margins: DesignMargins | None) -> str:
+    k = np.round(design.k, 4).tolist()
+    kd = "" if design.augmentation is None else f", K_d {np.round(design.augmentation.k_d, 4).tolist()}"
+    poles = np.round(np.sort(np.abs(design.closed_loop_poles)), 4).tolist()
+    return f"K {k}{kd}; |poles| {poles}; {'no margins' if margins is None else margins.describe()}"
+
+
+def write_family(out_dir: Path, model: StateSpaceModel, family: list[tuple[float, ControllerDesign]],
+                 *, latency_s: float = DEFAULT_LATENCY_S, chosen_m: float | None = None) -> list[tuple[float, ControllerDesign, DesignMargins | None]]:
     from atlantis_gnc import plots
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    lines = ["y_max_m  K  |closed-loop poles|"]
-    for y_max, d in family:
-        lines.append(f"{y_max:6.2f}  {np.round(d.k, 4).tolist()}  {np.round(np.sort(np.abs(d.closed_loop_poles)), 4).tolist()}")
+    rows = margin_family(family, latency_s=latency_s)
+    lines = ["y_max_m  K  |closed-loop poles|  margins"]
+    for y_max, d, margins in rows:
+        lines.append(f"{y_max:6.3f}  {np.round(d.k, 4).tolist()}  {np.round(np.sort(np.abs(d.closed_loop_poles)), 4).tolist()}  "
+                     f"{'-' if margins is None else margins.describe()}")
     (out_dir / "family.txt").write_text("\n".join(lines) + "\n")
     plots.pole_zero({f"y_max {y:g} m": d.closed_loop_poles for y, d in family}, plant_zeros(model),
                     out_dir / "pole_zero.png", "closed-loop poles over y_max (Fig. 10)")
+    nan = math.nan
+    plots.margins_over_y_max(
+        np.array([y for y, _, _ in rows]),
+        gain_margin_db=np.array([nan if m is None else m.gain_margin_db for _, _, m in rows]),
+        phase_margin_deg=np.array([nan if m is None else m.phase_margin_deg for _, _, m in rows]),
+        delay_margin_s=np.array([nan if m is None else m.delay_margin_s for _, _, m in rows]),
+        minimum_delay_margin_s=model.dt_s, chosen_m=chosen_m, path=out_dir / "margins.png",
+        title=f"margins over y_max (latency {latency_s:g} s)")
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,34 +235,76 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("model", help="model file (from atlantis-identify, or any atlantis_gnc/model file)")
     parser.add_argument("-o", "--output", required=True, help="controller file to write")
     parser.add_argument("--kind", choices=["lqg", "kinematic_lqr"], default="lqg")
-    parser.add_argument("--cross-track-max-m", type=float, default=0.1, help="Bryson y_max, m (default 0.1)")
+    parser.add_argument("--cross-track-max-m", type=float, default=None,
+                        help="Bryson y_max, m (default: the smallest of the margin grid that keeps a delay margin of one GNC period)")
     parser.add_argument("--azimuth-max-deg", type=float, default=math.inf, help="Bryson psi_max, deg (default inf)")
     parser.add_argument("--design-speed-mps", type=float, default=2.0, help="speed at which y_max is converted, m/s")
+    parser.add_argument("--rudder-angle-max-deg", type=float, default=DEFAULT_RUDDER_ANGLE_MAX_DEG,
+                        help=f"Bryson delta_max, deg (default {DEFAULT_RUDDER_ANGLE_MAX_DEG:g}: a cost on the rudder angle, beyond "
+                             "the paper's cross-track-only cost; inf for the paper's)")
     parser.add_argument("--rudder-rate-max-deg-s", type=float, default=25.0, help="Bryson u_max and the command limit, deg/s")
-    parser.add_argument("--family-dir", type=Path, help="also write the y_max family (family.txt, pole_zero.png) here")
+    parser.add_argument("--form", choices=[f.value for f in EstimatorForm], default=DEFAULT_FORM.value,
+                        help=f"estimator form of the LQG (default {DEFAULT_FORM.value})")
+    parser.add_argument("--disturbances", choices=["rudder_trim", "both", "cross_track_drift", "none"], default="rudder_trim",
+                        help="disturbance states of the LQG (default rudder_trim; both adds the cross-track drift)")
+    parser.add_argument("--latency-s", type=float, default=DEFAULT_LATENCY_S, help="modelled command latency for the margins, s")
+    parser.add_argument("--force", action="store_true", help="write the controller even when its margins or steering fail the checks")
+    parser.add_argument("--family-dir", type=Path, help="also write the y_max family (family.txt, pole_zero.png, margins.png) here")
     args = parser.parse_args(argv)
     try:
         model = load_model(args.model, require_observer=args.kind == "lqg")
+        signs = physical_signs(model) if model.n_outputs == 3 and model.n_inputs == 1 else None
+        if signs is not None and signs.problems and not args.force:
+            raise SteeringError("the model's signs are not the boat's (" + "; ".join(signs.problems) + "): a controller designed "
+                                "on it steers away from the line; check the identification, or --force")
         kind = ControllerKind[args.kind.upper()]
-        y_max = normalized_cross_track_max(args.cross_track_max_m, args.design_speed_mps, model.normalization)
+        lqg = kind is ControllerKind.LQG
+        form = EstimatorForm(args.form) if lqg else EstimatorForm.PREDICTOR
+        disturbances = default_disturbances(args.design_speed_mps, rudder_trim=args.disturbances in ("rudder_trim", "both"),
+                                            cross_track_drift=args.disturbances in ("cross_track_drift", "both")) if lqg else None
+        rate = math.radians(args.rudder_rate_max_deg_s)
+        delta_max = math.radians(args.rudder_angle_max_deg)
         psi_max = math.radians(args.azimuth_max_deg) / (
             max(args.design_speed_mps, 1e-9) ** model.normalization.azimuth_power
         )
+        y_max_m = args.cross_track_max_m
+        if y_max_m is None and math.isinf(args.azimuth_max_deg):
+            y_max_m, _, _ = default_cross_track_max(model, kind=kind, design_speed_mps=args.design_speed_mps,
+                                                    rudder_rate_max_rad_s=rate, form=form, disturbances=disturbances,
+                                                    latency_s=args.latency_s, rudder_angle_max_rad=delta_max)
+            print(f"y_max {y_max_m:g} m: the smallest of {list(MARGIN_GRID_M)} m keeping a delay margin of {model.dt_s:g} s")
+        elif y_max_m is None:
+            y_max_m = 0.3
         design = design_controller(
-            model, cross_track_max=y_max, azimuth_max=psi_max, rudder_rate_max_rad_s=math.radians(args.rudder_rate_max_deg_s),
-            kind=kind, provenance={"model_file": str(args.model), "cross_track_max_m": args.cross_track_max_m,
-                                   "design_speed_mps": args.design_speed_mps},
+            model, cross_track_max=normalized_cross_track_max(y_max_m, args.design_speed_mps, model.normalization),
+            azimuth_max=psi_max, rudder_angle_max=delta_max, rudder_rate_max_rad_s=rate, kind=kind, form=form,
+            disturbances=disturbances,
+            provenance={"model_file": str(args.model), "cross_track_max_m": y_max_m,
+                        "design_speed_mps": args.design_speed_mps, "latency_s": args.latency_s},
         )
+        margins = loop_margins(design, latency_s=args.latency_s)
+        print(f"{kind.name} ({design.form.value} form, disturbances "
+              f"{list(design.augmentation.names) if design.augmentation else 'none'}), y_max {y_max_m:g} m: "
+              f"{describe(design, margins)}")
         if args.family_dir is not None:
-            family = design_family(model, kind=kind, design_speed_mps=args.design_speed_mps,
-                                   rudder_rate_max_rad_s=math.radians(args.rudder_rate_max_deg_s))
-            write_family(args.family_dir, model, family)
+            family = design_family(model, kind=kind, design_speed_mps=args.design_speed_mps, rudder_rate_max_rad_s=rate,
+                                   cross_track_max_m=tuple(sorted(set(FAMILY_CROSS_TRACK_MAX_M) | set(MARGIN_GRID_M))),
+                                   form=form, disturbances=disturbances, rudder_angle_max_rad=delta_max)
+            for y, d, m in write_family(args.family_dir, model, family, latency_s=args.latency_s, chosen_m=y_max_m):
+                print(f"  y_max {y:6.3f} m: {describe(d, m)}")
+        require_delay_margin(margins, minimum_s=model.dt_s, force=args.force)
+        if not steers_toward_line(design, design_speed_mps=args.design_speed_mps) and not args.force:
+            raise SteeringError("the controller steers away from the line: closing the loop on the paper's kinematic "
+                                "boat (eq. 22) it does not return from a 0.2 m offset (a sign of the model that is not "
+                                "physical, or a design too tight for the lag-free kinematic boat); check the "
+                                "identification, choose a larger y_max, or --force")
+        design = replace(design, provenance={**design.provenance, "margins": {
+            "gain_margin_db": margins.gain_margin_db, "phase_margin_deg": margins.phase_margin_deg,
+            "delay_margin_s": margins.delay_margin_s, "latency_s": margins.latency_s}})
         save_controller(args.output, design)
     except (AtlantisGncError, OSError) as exc:
         print(f"atlantis-design: {exc}", file=sys.stderr)
         return 2
-    poles = design.closed_loop_poles
-    print(f"{kind.name} K = {np.round(design.k, 4).tolist()}; closed-loop |poles| {np.round(np.abs(poles), 4).tolist()}")
     print(f"wrote {args.output}")
     return 0
 

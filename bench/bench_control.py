@@ -1,0 +1,347 @@
+"""Benchmark: the controllers of issue 12 side by side, offline in lockstep (no ROS), on fixed seeds.
+
+A model is identified offline as the demo does it in the ROS graph: the
+identification pilot (section 5.1) drives the simulated boat at 1.5, 2.5 and
+3.5 m/s, 500 m each, and OKID (p = 80) + ERA/DC give an order-4 EXACT-normalized
+model. On it: the paper's LQG (predictor form, no disturbance states), the
+current form, each with and without the disturbance states, each at the
+y_max the design tool picks (the smallest keeping a delay margin of one GNC
+period; --cross-track-max-m to fix it); ILOS with a speed-scheduled heading
+loop, tuned by a grid search on the same objective at a seed the evaluation
+does not use; the fixed-speed kinematic LQR of section 3 (2 m/s, y_max 0.6 m).
+
+Scenarios (the plant of atlantis_sim.core.plant, the loop of
+atlantis_sim.core.offline with the 0.02 s command latency of the actuator
+added by a plant wrapper): trolling motor at 1.5, 2 and 3 m/s; wing sail in
+gusty wind (mean 6 m/s); a steady 0.1 m/s cross current (trolling, 2 m/s); a
+rudder-trim step of 3 deg at mid-line (trolling, 2 m/s). Each run: a
+straight line, starting 2 m off, 300 s, scored after 60 s (the trim step:
+offset over the last 100 s, after the step at 150 s has settled).
+
+    python bench/bench_control.py [--seeds 1 2 3 4 5] [--quick] [--speed-sweep] [--ilos DELTA SIGMA OMEGA KD]
+
+Prints, per scenario and controller, mean ± std over the seeds of STE mean,
+STE std, TSE std, mean offset, rudder std, fraction of steps at the rate
+limit, and the worst |STE| after settling.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from atlantis_gnc.core.errors import DesignError
+from atlantis_gnc.core.geodesy import LocalTangentPlane
+from atlantis_gnc.core.guidance import GeoLine, TrackError
+from atlantis_gnc.core.identification import identify
+from atlantis_gnc.core.ilos import IlosController, IlosParameters
+from atlantis_gnc.core.kinematic import discretize, kinematic_model
+from atlantis_gnc.core.lqg import (
+    ControllerDesign,
+    ControllerKind,
+    EstimatorForm,
+    LqgController,
+    design_controller,
+    measurement,
+)
+from atlantis_gnc.core.margins import MarginError, loop_margins
+from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
+from atlantis_gnc.core.records import IoRecord
+from atlantis_gnc.core.statespace import StateSpaceModel, load_model, save_model
+from atlantis_gnc.tools.design import (
+    DEFAULT_RUDDER_ANGLE_MAX_DEG,
+    default_cross_track_max,
+    default_disturbances,
+    normalized_cross_track_max,
+)
+from atlantis_sim.core.offline import OfflineRun, run_offline
+from atlantis_sim.core.pilot import IdentificationPilot, PilotParameters
+from atlantis_sim.core.plant import CatamaranPlant, PlantParameters, Propulsion
+
+ORIGIN_DEG = (36.8, -121.8)
+RATE_LIMIT = math.radians(25.0)
+LATENCY_S = 0.02
+DURATION_S = 300.0
+SETTLE_S = 60.0
+TRIM_STEP_S = 150.0
+TRIM_STEP_RAD = math.radians(3.0)
+TUNING_SEED = 99
+EVALUATION_SEEDS = (1, 2, 3, 4, 5)
+FALLBACK_Y_MAX_M = 0.5
+"""The LQG y_max when no y_max of the tool's grid keeps the delay margin on the model (said in the output)."""
+
+
+def east_line(length_m: float = 5000.0) -> GeoLine:
+    lat, lon, _ = LocalTangentPlane(*ORIGIN_DEG).to_geodetic(length_m, 0.0)
+    return GeoLine(1, ORIGIN_DEG[0], ORIGIN_DEG[1], lat, lon)
+
+
+class ScenarioPlant(CatamaranPlant):
+    """The plant with the actuator's command latency, and an optional rudder-trim step (a yaw-moment step)."""
+
+    def __init__(self, params: PlantParameters, *, latency_s: float = LATENCY_S, gnc_period_s: float = 0.2,
+                 trim_step_s: float = math.inf, trim_step_rad: float = 0.0) -> None:
+        super().__init__(params)
+        self.latency_steps = round(latency_s / params.step_s)
+        self.steps_per_gnc = round(gnc_period_s / params.step_s)
+        self.trim_step_s, self.trim_step_rad = trim_step_s, trim_step_rad
+        self._calls, self._previous, self._current = 0, 0.0, 0.0
+
+    def yaw_rate_bias_rad_s(self, speed_mps: float) -> float:
+        bias = super().yaw_rate_bias_rad_s(speed_mps)
+        if self.state.time_s >= self.trim_step_s:
+            bias += speed_mps / self.params.lever_m * self.trim_step_rad
+        return bias
+
+    def step(self, rudder_rate_command_rad_s: float):  # type: ignore[no-untyped-def]
+        if self._calls % self.steps_per_gnc == 0:
+            self._previous, self._current = self._current, rudder_rate_command_rad_s
+        applied = self._previous if self._calls % self.steps_per_gnc < self.latency_steps else self._current
+        self._calls += 1
+        return super().step(applied)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    params: PlantParameters
+    trim_step: bool = False
+
+    def plant(self, seed: int) -> ScenarioPlant:
+        plant = ScenarioPlant(replace(self.params, seed=seed), trim_step_s=TRIM_STEP_S if self.trim_step else math.inf,
+                              trim_step_rad=TRIM_STEP_RAD if self.trim_step else 0.0)
+        plant.state = replace(plant.state, north_m=2.0)
+        return plant
+
+
+SCENARIOS = (
+    Scenario("trolling 1.5 m/s", PlantParameters(cruise_speed_mps=1.5)),
+    Scenario("trolling 2 m/s", PlantParameters(cruise_speed_mps=2.0)),
+    Scenario("trolling 3 m/s", PlantParameters(cruise_speed_mps=3.0)),
+    Scenario("wing sail, wind 6 m/s gusty", PlantParameters(propulsion=Propulsion.WING_SAIL, wind_mean_mps=6.0)),
+    Scenario("cross current 0.1 m/s", PlantParameters(cruise_speed_mps=2.0, current_north_mps=0.1)),
+    Scenario("rudder-trim step 3 deg", PlantParameters(cruise_speed_mps=2.0), trim_step=True),
+)
+
+
+def identified_model(*, p: int = 80, seed: int = 100) -> StateSpaceModel:
+    """Order-4 EXACT model from offline pilot passes at 1.5, 2.5, 3.5 m/s (seeded)."""
+    norm = SpeedNormalization(Normalization.EXACT)
+    records = []
+    for i, v in enumerate((1.5, 2.5, 3.5)):
+        plant = ScenarioPlant(PlantParameters(cruise_speed_mps=v, seed=seed + i))
+        pilot = IdentificationPilot(PilotParameters(seed=seed + i))
+        clock = itertools.count()
+
+        def law(e: TrackError, pilot: IdentificationPilot = pilot, clock: itertools.count[int] = clock) -> float:
+            return pilot.command(next(clock) * 0.2, e.cross_track_m, e.azimuth_error_rad, e.rudder_angle_rad)
+
+        run = run_offline(plant, east_line(), law, duration_s=2 * 250.0 / v, normalization=norm)
+        yn, psin = norm.normalize(run.cross_track_m, run.azimuth_error_rad, run.speed_mps)
+        records.append(IoRecord(u=run.command_rad_s[:, None], y=np.column_stack([yn, psin, run.rudder_angle_rad]),
+                                dt_s=0.2, name=f"pass_{v:g}mps"))
+    return identify(records, p=p, order=4, normalization=Normalization.EXACT).model
+
+
+Law = Callable[[TrackError], float]
+
+
+@dataclass
+class Contender:
+    name: str
+    make: Callable[[], Law]
+    normalization: Normalization
+    note: str = ""
+
+
+def lqg_law(design: ControllerDesign, *, cross_track_limit_m: float = 5.0) -> Law:
+    controller = LqgController(design)
+    normalized = design.model.normalization is not Normalization.NONE
+
+    def law(e: TrackError) -> float:
+        clipped = abs(e.cross_track_m) > cross_track_limit_m
+        y = measurement(e, normalized=normalized, cross_track_limit_m=cross_track_limit_m)
+        return controller.step(y, hold=clipped).rudder_rate_rad_s
+
+    return law
+
+
+def ilos_law(params: IlosParameters) -> Law:
+    controller = IlosController(params)
+    return controller.step
+
+
+@dataclass(frozen=True)
+class Score:
+    ste_mean: float
+    ste_std: float
+    tse_std: float
+    offset: float
+    rudder_std_deg: float
+    at_limit: float
+    worst: float
+    nav_std: float
+
+    @classmethod
+    def of(cls, run: OfflineRun, scenario: Scenario) -> Score:
+        keep = run.time_s >= SETTLE_S
+        ste, tse = run.cross_track_m[keep], run.true_cross_track_m[keep]
+        if not np.all(np.isfinite(ste)) or np.max(np.abs(ste)) > 100:
+            return cls(*(math.inf,) * 8)
+        offset_window = run.time_s >= (TRIM_STEP_S + 50.0 if scenario.trim_step else SETTLE_S)
+        return cls(
+            ste_mean=float(ste.mean()), ste_std=float(ste.std()), tse_std=float(tse.std()),
+            offset=float(run.cross_track_m[offset_window].mean()),
+            rudder_std_deg=float(np.degrees(run.rudder_angle_rad[keep].std())),
+            at_limit=float(np.mean(np.abs(run.command_rad_s[keep]) >= RATE_LIMIT * 0.999)),
+            worst=float(np.max(np.abs(ste))), nav_std=float(np.std(ste - tse)),
+        )
+
+
+def run_one(contender: Contender, scenario: Scenario, seed: int, duration_s: float = DURATION_S) -> Score:
+    run = run_offline(scenario.plant(seed), east_line(), contender.make(), duration_s=duration_s,
+                      normalization=SpeedNormalization(contender.normalization))
+    return Score.of(run, scenario)
+
+
+def tune_ilos(scenarios: Sequence[Scenario], *, seed: int = TUNING_SEED, log: Callable[[str], None] = print) -> IlosParameters:
+    """Grid search of ILOS at `seed` (not an evaluation seed): the smallest mean STE RMS over `scenarios`.
+
+    RMS = sqrt(std^2 + mean^2): the STE std the LQG is judged on, plus the
+    offset ILOS's integral is there to remove (with the std alone, the
+    search drops the integral: sigma = 0 wins on scenarios without offset).
+    """
+    best: tuple[float, IlosParameters] = (math.inf, IlosParameters())
+    grid = itertools.product((1.5, 2.5, 4.0, 6.0), (0.0, 0.2, 0.5, 1.0), (0.5, 1.0, 1.5), (0.25, 0.5))
+    for lookahead, sigma, omega, damping in grid:
+        params = IlosParameters(lookahead_s=lookahead, integral_gain=sigma, heading_bandwidth_rad_s=omega,
+                                heading_damping_s=damping, rudder_rate_limit_rad_s=RATE_LIMIT)
+        contender = Contender("ilos", lambda params=params: ilos_law(params), Normalization.NONE)
+        scores = [run_one(contender, s, seed, duration_s=DURATION_S) for s in scenarios]
+        cost = float(np.mean([math.hypot(x.ste_std, x.offset) for x in scores]))
+        if cost < best[0]:
+            best = (cost, params)
+    p = best[1]
+    log(f"ILOS tuned at seed {seed} on {[s.name for s in scenarios]}: lookahead {p.lookahead_s} s, sigma {p.integral_gain}, "
+        f"omega {p.heading_bandwidth_rad_s} rad/s, k_d {p.heading_damping_s} s (mean STE RMS {best[0]:.3f} m)")
+    return p
+
+
+@dataclass
+class Table:
+    rows: dict[tuple[str, str], list[Score]] = field(default_factory=dict)
+
+    def add(self, scenario: str, contender: str, score: Score) -> None:
+        self.rows.setdefault((scenario, contender), []).append(score)
+
+    def print(self, scenarios: Sequence[Scenario], contenders: Sequence[Contender]) -> None:
+        print(f"\n{'scenario':30s} {'controller':44s} {'STE mean':>14s} {'STE std':>13s} {'TSE std':>13s} "
+              f"{'offset':>14s} {'rudder std':>11s} {'at limit':>9s} {'worst':>7s} {'TSE/nav':>8s}")
+        for s in scenarios:
+            for c in contenders:
+                scores = self.rows.get((s.name, c.name), [])
+                if not scores:
+                    continue
+                a = np.array([[x.ste_mean, x.ste_std, x.tse_std, x.offset, x.rudder_std_deg, x.at_limit, x.worst, x.tse_std / x.nav_std] for x in scores])
+                mean, spread = a.mean(axis=0), a.std(axis=0)
+                print(f"{s.name:30s} {c.name:44s} {mean[0]:+7.3f}±{spread[0]:.3f} {mean[1]:6.3f}±{spread[1]:.3f} "
+                      f"{mean[2]:6.3f}±{spread[2]:.3f} {mean[3]:+7.3f}±{spread[3]:.3f} {mean[4]:7.2f}deg {mean[5]:8.3f} {mean[6]:6.2f} {mean[7]:8.3f}")
+
+
+def contenders(model: StateSpaceModel, *, cross_track_max_m: float | None, ilos: IlosParameters,
+               design_speed_mps: float = 2.0, log: Callable[[str], None] = print) -> list[Contender]:
+    out = []
+    variants = [(EstimatorForm.PREDICTOR, "none"), (EstimatorForm.PREDICTOR, "trim"), (EstimatorForm.CURRENT, "none"),
+                (EstimatorForm.CURRENT, "trim"), (EstimatorForm.CURRENT, "trim + drift")]
+    for form, which in variants:
+        augmented = which != "none"
+        spec = default_disturbances(design_speed_mps, cross_track_drift=which == "trim + drift") if augmented else None
+        # the paper's cost (cross-track only) for the plain LQG, the tool's (with the rudder angle) for the others
+        delta_max = math.radians(DEFAULT_RUDDER_ANGLE_MAX_DEG) if augmented else math.inf
+        if cross_track_max_m is None:
+            try:
+                y_max, design, margins = default_cross_track_max(model, kind=ControllerKind.LQG, design_speed_mps=design_speed_mps,
+                                                                 rudder_rate_max_rad_s=RATE_LIMIT, form=form, disturbances=spec,
+                                                             rudder_angle_max_rad=delta_max)
+            except MarginError as exc:
+                log(f"  {form.value} + {which}: {exc}; taking y_max {FALLBACK_Y_MAX_M} m")
+                y_max = FALLBACK_Y_MAX_M
+                try:
+                    design = design_controller(model, cross_track_max=normalized_cross_track_max(y_max, design_speed_mps, model.normalization),
+                                               rudder_rate_max_rad_s=RATE_LIMIT, form=form, disturbances=spec, rudder_angle_max=delta_max)
+                except DesignError as failed:
+                    log(f"  {form.value} + {which}: no design on this model ({failed}); left out")
+                    continue
+                margins = loop_margins(design)
+        else:
+            y_max = cross_track_max_m
+            design = design_controller(model, cross_track_max=normalized_cross_track_max(y_max, design_speed_mps, model.normalization),
+                                       rudder_rate_max_rad_s=RATE_LIMIT, form=form, disturbances=spec, rudder_angle_max=delta_max)
+            margins = loop_margins(design)
+        name = f"LQG {form.value}{' + ' + which if augmented else ''}, y_max {y_max:g}{'' if augmented else ' (paper cost)'}"
+        log(f"{name}: {margins.describe()}")
+        out.append(Contender(name, lambda design=design: lqg_law(design), model.normalization))
+    out.append(Contender("ILOS (tuned)", lambda: ilos_law(ilos), Normalization.NONE))
+    fixed = design_controller(discretize(kinematic_model(speed_mps=2.0)), cross_track_max=0.6, rudder_rate_max_rad_s=RATE_LIMIT,
+                              kind=ControllerKind.KINEMATIC_LQR)
+    out.append(Contender("kinematic LQR, fixed 2 m/s, y_max 0.6", lambda: lqg_law(fixed), Normalization.NONE))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=list(EVALUATION_SEEDS))
+    parser.add_argument("--cross-track-max-m", type=float, default=None, help="fix the LQG y_max (default: the tool's choice)")
+    parser.add_argument("--quick", action="store_true", help="two scenarios, no ILOS tuning (default ILOS)")
+    parser.add_argument("--only", nargs="*", help="contender name prefixes to run")
+    parser.add_argument("--ilos", type=float, nargs=4, metavar=("LOOKAHEAD_S", "SIGMA", "OMEGA_RAD_S", "KD_S"),
+                        help="ILOS parameters (skips the tuning grid search)")
+    parser.add_argument("--model", help="a model file to use instead of identifying one (the figures move with the "
+                        "identification core; --save-model keeps the one a run used)")
+    parser.add_argument("--save-model", help="write the model used to this file")
+    parser.add_argument("--speed-sweep", action="store_true", help="also the speed sweep 1-10 m/s (STE std, one seed)")
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    model = load_model(args.model) if args.model else identified_model()
+    if args.save_model:
+        save_model(args.save_model, model)
+    print(f"model: order {model.n_states}, |poles| {np.round(np.sort(np.abs(model.poles())), 4).tolist()}, "
+          f"G from {model.provenance.get('observer_gain')} ({time.perf_counter() - t0:.1f} s)")
+    scenarios = SCENARIOS[1:2] + SCENARIOS[4:6] if args.quick else SCENARIOS
+    if args.ilos:
+        lookahead_s, sigma, omega, k_d = args.ilos
+        ilos = IlosParameters(lookahead_s=lookahead_s, integral_gain=sigma, heading_bandwidth_rad_s=omega, heading_damping_s=k_d,
+                              rudder_rate_limit_rad_s=RATE_LIMIT)
+        print(f"ILOS given: lookahead {lookahead_s} s (Delta = T V), sigma {sigma}, omega {omega} rad/s, k_d {k_d} s")
+    elif args.quick:
+        ilos = IlosParameters(rudder_rate_limit_rad_s=RATE_LIMIT)
+    else:
+        ilos = tune_ilos((SCENARIOS[1], SCENARIOS[3], SCENARIOS[5]))
+    cs = contenders(model, cross_track_max_m=args.cross_track_max_m, ilos=ilos)
+    if args.only:
+        cs = [c for c in cs if any(c.name.startswith(p) for p in args.only)]
+    table = Table()
+    for s in scenarios:
+        for c in cs:
+            for seed in args.seeds:
+                table.add(s.name, c.name, run_one(c, s, seed))
+    table.print(scenarios, cs)
+    if args.speed_sweep:
+        print("\nspeed sweep (trolling, seed 17, STE std m; inf: diverged)")
+        for c in cs:
+            stds = [run_one(c, Scenario("sweep", PlantParameters(cruise_speed_mps=v)), 17, duration_s=150.0).ste_std
+                    for v in (1.0, 2.0, 4.0, 6.0, 8.0, 10.0)]
+            print(f"  {c.name:44s} " + " ".join(f"{x:6.3f}" for x in stds))
+    print(f"\n{time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
