@@ -111,7 +111,9 @@ def test_design_tool_refuses_a_small_delay_margin_unless_forced(model, tmp_path,
 def test_design_tool_default_y_max_is_the_smallest_keeping_the_margin(model, tmp_path, capsys):
     model_file = save_model(tmp_path / "model.yaml", model)
     out = tmp_path / "c.yaml"
-    assert tool.main([str(model_file), "-o", str(out), "--family-dir", str(tmp_path / "fam")]) == 0
+    # the whole grid (the default floor of 0.3 m is pinned below)
+    assert tool.main([str(model_file), "-o", str(out), "--family-dir", str(tmp_path / "fam"),
+                      "--min-cross-track-max-m", "0"]) == 0
     text = capsys.readouterr().out
     chosen = float(text.split("y_max ")[1].split(" m")[0])
     spec = tool.default_disturbances(2.0)
@@ -125,6 +127,13 @@ def test_design_tool_default_y_max_is_the_smallest_keeping_the_margin(model, tmp
     assert saved.augmentation is not None and saved.augmentation.names == ("rudder_trim",)
     assert "DM" in text and (tmp_path / "fam" / "margins.png").stat().st_size > 10_000
     assert "margins" in (tmp_path / "fam" / "family.txt").read_text().splitlines()[0]
+
+
+def test_by_default_the_tool_considers_no_y_max_below_its_floor(model, tmp_path, capsys):
+    model_file = save_model(tmp_path / "model.yaml", model)
+    assert tool.main([str(model_file), "-o", str(tmp_path / "c.yaml")]) == 0
+    chosen = float(capsys.readouterr().out.split("y_max ")[1].split(" m")[0])
+    assert chosen >= tool.DEFAULT_MIN_CROSS_TRACK_MAX_M == 0.3
 
 
 def test_a_controller_that_steers_away_from_the_line_is_refused(model, tmp_path, capsys):

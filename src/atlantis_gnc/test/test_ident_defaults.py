@@ -105,7 +105,7 @@ def test_the_weighted_realization_does_not_depend_on_the_outputs_units(demo):
 def test_the_prediction_error_gain_predicts_better_than_okids(demo):
     train, held = demo
     plain = identify(train, p=80, order=4, refine_gain=False, normalization=1).model
-    refined = identify(train, p=80, order=4, normalization=1).model
+    refined = identify(train, p=80, order=4, refine_gain=True, normalization=1).model
     assert refined.provenance["observer_gain"].endswith("+prediction-error") and refined.is_observer_stable()
     one = {k: validate(m, held[0]).error_std_observer_steps[1] for k, m in (("plain", plain), ("refined", refined))}
     assert np.all(one["refined"] < one["plain"]) and one["refined"][2] < 0.95 * one["plain"][2], one

@@ -116,7 +116,7 @@ def identify(
     horizon_s: float = DEFAULT_HORIZON_S,
     weighted: bool = True,
     estimate_d: bool = False,
-    refine_gain: bool = True,
+    refine_gain: bool = False,
     realize_gain: bool = True,
     held_out: Sequence[IoRecord] = (),
     max_order: int = 8,
@@ -144,7 +144,12 @@ def identify(
     xi : ERA/DC correlation blocks.
     weighted : standardize the Hankel matrix (see the module docstring).
     estimate_d : estimate the direct term (default: D = 0).
-    refine_gain : fit G to the training passes' one-step errors (:func:`refine_observer_gain`).
+    refine_gain : fit G to the training passes' one-step errors (:func:`refine_observer_gain`). Off by
+        default: on the demo's passes it lowers the one-step errors (rudder 6.5 -> 3.6 mrad) but leaves the
+        observer slow where the LQG needs it (|z| 0.97 against 0.74), and every LQG designed on the refined
+        model limit-cycled against the simulated boat from a 5 m start (STE std 5.8 m), where the same
+        designs on the OKID G held the line (0.14-0.16 m). One-step prediction is not what the controller
+        needs of G.
     realize_gain : realize A, B, C and G together from the system and observer-gain Markov
         parameters (Juang's OKID/ERA; default); False realizes A, B, C from the system Markov
         parameters alone and fits G on the observability matrix (:func:`observer_gain`). Noise-free

@@ -63,6 +63,13 @@ __all__ = ["main", "normalized_cross_track_max", "FAMILY_CROSS_TRACK_MAX_M", "MA
 
 FAMILY_CROSS_TRACK_MAX_M = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 """The y_max of the design family, m (Fig. 10)."""
+DEFAULT_TARGET_DELAY_MARGIN_PERIODS = 1.0
+"""The delay margin the default y_max keeps, in GNC periods (the refusal limit)."""
+DEFAULT_MIN_CROSS_TRACK_MAX_M = 0.3
+"""The smallest y_max the default considers, m. The margins are those of the linear loop; the rudder's rate
+limit is not linear. On the demo's identified model every design below 0.3 m that kept the delay margin
+(0.05-0.2 m, margins 0.5-0.8 s) limit-cycled against the simulated boat from a 5-8 m start, the rudder
+slewing at its limit (STE std 4-8 m offline), while 0.3 m held the line from 2, 5 and 8 m (0.16-0.17 m)."""
 MARGIN_GRID_M = (0.05, 0.075, 0.1, 0.125, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
 """The y_max searched for the default: the smallest keeping a delay margin of one GNC period, m."""
 DEFAULT_RUDDER_ANGLE_MAX_DEG = 10.0
@@ -126,15 +133,17 @@ def margin_family(family: Sequence[tuple[float, ControllerDesign]], *, latency_s
 def default_cross_track_max(model: StateSpaceModel, *, kind: ControllerKind, design_speed_mps: float,
                             rudder_rate_max_rad_s: float, form: EstimatorForm, disturbances: DisturbanceSpec | None,
                             latency_s: float = DEFAULT_LATENCY_S, grid_m: Sequence[float] = MARGIN_GRID_M,
-                            rudder_angle_max_rad: float = math.inf) -> tuple[float, ControllerDesign, DesignMargins]:
-    """The smallest y_max of `grid_m` whose design keeps a delay margin of one GNC period and steers to the line.
+                            rudder_angle_max_rad: float = math.inf,
+                            minimum_delay_margin_s: float | None = None) -> tuple[float, ControllerDesign, DesignMargins]:
+    """The smallest y_max of `grid_m` whose design keeps a delay margin of `minimum_delay_margin_s` (default one
+    GNC period) and steers to the line.
 
     Raises
     ------
     MarginError
         When no y_max of the grid does.
     """
-    minimum = model.dt_s
+    minimum = model.dt_s if minimum_delay_margin_s is None else minimum_delay_margin_s
     best: tuple[float, float] = (-math.inf, math.nan)
     failure = ""
     for y_max in sorted(grid_m):
@@ -248,6 +257,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--disturbances", choices=["rudder_trim", "both", "cross_track_drift", "none"], default="rudder_trim",
                         help="disturbance states of the LQG (default rudder_trim; both adds the cross-track drift)")
     parser.add_argument("--latency-s", type=float, default=DEFAULT_LATENCY_S, help="modelled command latency for the margins, s")
+    parser.add_argument("--target-delay-margin-periods", type=float, default=DEFAULT_TARGET_DELAY_MARGIN_PERIODS,
+                        help="without --cross-track-max-m, the y_max chosen is the smallest whose delay margin is at "
+                             "least this many GNC periods (default 1)")
+    parser.add_argument("--min-cross-track-max-m", type=float, default=DEFAULT_MIN_CROSS_TRACK_MAX_M,
+                        help="without --cross-track-max-m, the smallest y_max considered, m (default 0.3: tighter "
+                             "designs limit-cycle against the rudder's rate limit from a few metres off the line)")
     parser.add_argument("--force", action="store_true", help="write the controller even when its margins or steering fail the checks")
     parser.add_argument("--family-dir", type=Path, help="also write the y_max family (family.txt, pole_zero.png, margins.png) here")
     args = parser.parse_args(argv)
@@ -271,8 +286,12 @@ def main(argv: list[str] | None = None) -> int:
         if y_max_m is None and math.isinf(args.azimuth_max_deg):
             y_max_m, _, _ = default_cross_track_max(model, kind=kind, design_speed_mps=args.design_speed_mps,
                                                     rudder_rate_max_rad_s=rate, form=form, disturbances=disturbances,
-                                                    latency_s=args.latency_s, rudder_angle_max_rad=delta_max)
-            print(f"y_max {y_max_m:g} m: the smallest of {list(MARGIN_GRID_M)} m keeping a delay margin of {model.dt_s:g} s")
+                                                    latency_s=args.latency_s, rudder_angle_max_rad=delta_max,
+                                                    minimum_delay_margin_s=args.target_delay_margin_periods * model.dt_s,
+                                                    grid_m=[y for y in MARGIN_GRID_M if y >= args.min_cross_track_max_m])
+            print(f"y_max {y_max_m:g} m: the smallest of {[y for y in MARGIN_GRID_M if y >= args.min_cross_track_max_m]} m "
+                  f"keeping a delay margin of "
+                  f"{args.target_delay_margin_periods * model.dt_s:g} s ({args.target_delay_margin_periods:g} GNC periods)")
         elif y_max_m is None:
             y_max_m = 0.3
         design = design_controller(

@@ -185,6 +185,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--method", choices=["era_dc", "era"], default="era_dc")
     parser.add_argument("--horizon-s", type=float, default=16.0, help="time covered by the Hankel block rows, s")
     parser.add_argument("--estimate-d", action="store_true", help="estimate the direct term D (default: D = 0)")
+    parser.add_argument("--refine-gain", action="store_true",
+                        help="fit G to the one-step errors after OKID (lower one-step errors, a slower observer: "
+                             "off by default, see atlantis_gnc.core.identification.identify)")
     parser.add_argument("--normalization", choices=["exact", "paper", "none"], default="exact")
     parser.add_argument("--speed-floor-mps", type=float, default=1.0, help="lower bound of the normalizing speed (eq. 26-27)")
     parser.add_argument("--holdout-every", type=int, default=4, help="hold out every k-th pass for validation")
@@ -207,6 +210,7 @@ def main(argv: list[str] | None = None) -> int:
         provenance = {"bags": [str(Path(b).resolve()) for b in args.bags], "held_out": [r.name for r in held],
                       "tool": "atlantis-identify"}
         kwargs = dict(p=args.observer_order, method=args.method, horizon_s=args.horizon_s, estimate_d=args.estimate_d,
+                      refine_gain=args.refine_gain,
                       normalization=kind, speed_floor_mps=args.speed_floor_mps, input_names=("rudder_rate",),
                       input_units=("rad/s",), output_names=OUTPUT_NAMES, output_units=output_units(kind))
         try:
