@@ -52,16 +52,18 @@ def controller_file(work: Path) -> Path:
         kind=ControllerKind.KINEMATIC_LQR))
 
 
-def lockstep_run(work: Path, seed: int, label: str, duration_s: float = 120.0) -> tuple[float, float, int]:
-    """(real-time factor once running, STE std m, lockstep timeouts) of one recorded lockstep run."""
+def lockstep_run(work: Path, seed: int, label: str, controller: Path, duration_s: float = 120.0,
+                 ) -> tuple[float, tuple[float, float, float], int]:
+    """(real-time factor once running, (STE mean, STE std, TSE std) m, lockstep timeouts) of one recorded run."""
     from atlantis_sim.closed_loop import SimRun, run_sim, straight_line
 
-    run = run_sim(SimRun(lines=[straight_line(ORIGIN, length_m=600.0)], duration_s=duration_s,
-                         controller_file=controller_file(work), record_bag=work / f"bag_{label}", settle_s=40.0,
-                         sim={"initial_north_m": 3.0, "plant.seed": seed}, wall_timeout_s=300),
+    run = run_sim(SimRun(lines=[straight_line(ORIGIN, length_m=2.5 * duration_s + 100)], duration_s=duration_s,
+                         controller_file=controller, record_bag=work / f"bag_{label}", settle_s=40.0,
+                         sim={"initial_north_m": 3.0, "plant.seed": seed}, wall_timeout_s=300 + duration_s),
                   params_dir=ROOT / "params", log_dir=work / f"logs_{label}")
-    std = run.score.cross_track_std_m if run.score else math.nan
-    return run.steady_real_time_factor, std, run.samples.lockstep_timeouts()
+    s = run.score
+    scores = (s.cross_track_mean_m, s.cross_track_std_m, s.true_cross_track_std_m) if s else (math.nan,) * 3
+    return run.steady_real_time_factor, scores, run.samples.lockstep_timeouts()
 
 
 class Sniffer:
@@ -123,29 +125,39 @@ def free_running_latency(work: Path, duration_s: float) -> np.ndarray:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--latency-s", type=float, default=600.0, help="wall seconds of the 1x latency run")
-    parser.add_argument("--seeds", type=int, default=3, help="lockstep runs (seeds 1..N)")
+    parser.add_argument("--seeds", type=int, default=5, help="lockstep runs (seeds 1..N)")
+    parser.add_argument("--controller", type=Path, help="controller file for the lockstep runs (e.g. out/demo/"
+                        "controller.yaml; default: the kinematic LQR, y_max 0.6 m)")
+    parser.add_argument("--duration-s", type=float, default=120.0, help="sim seconds of each lockstep run")
     args = parser.parse_args(argv)
     if os.environ.get("ATLANTIS_NETNS") != "private":
         print("run inside the private network namespace: python3 scripts/atlantis.py bench sim", file=sys.stderr)
         return 2
     work = Path(tempfile.mkdtemp(prefix="bench_sim_"))
     print(f"plant core alone (no ROS, no CAN): {plant_core():7.1f}x real time", flush=True)
-    rtfs = []
+    controller = args.controller or controller_file(work)
+    print(f"lockstep runs: {args.duration_s:g} s on a straight line from 3 m off, controller {controller}", flush=True)
+    rtfs, scores = [], []
     for seed in range(1, args.seeds + 1):
-        rtf, std, timeouts = lockstep_run(work, seed, f"seed{seed}")
+        rtf, score, timeouts = lockstep_run(work, seed, f"seed{seed}", controller, args.duration_s)
         rtfs.append(rtf)
+        scores.append(score)
         print(f"lockstep full graph (plant, bridge, guidance, controller, recorder), seed {seed}: {rtf:5.1f}x real "
-              f"time, STE std {std:.6f} m, {timeouts} lockstep timeouts", flush=True)
+              f"time, STE mean {score[0]:+.4f} m, std {score[1]:.6f} m, TSE std {score[2]:.4f} m, {timeouts} "
+              f"lockstep timeouts", flush=True)
     burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
     try:
-        rtf, std, timeouts = lockstep_run(work, 1, "seed1_busy")
+        rtf, score, timeouts = lockstep_run(work, 1, "seed1_busy", controller, args.duration_s)
     finally:
         for p in burners:
             p.kill()
-    print(f"  seed 1 again beside 2 CPU burners: {rtf:5.1f}x real time, STE std {std:.6f} m, {timeouts} timeouts",
-          flush=True)
-    print(f"lockstep real-time factor over {len(rtfs)} seeds: mean {np.mean(rtfs):.1f}x, min {np.min(rtfs):.1f}x, "
-          f"max {np.max(rtfs):.1f}x", flush=True)
+    print(f"  seed 1 again beside 2 CPU burners: {rtf:5.1f}x real time, STE std {score[1]:.6f} m (the same: "
+          f"{score == scores[0]}), {timeouts} timeouts", flush=True)
+    a = np.array(scores)
+    print(f"over {len(rtfs)} seeds: real-time factor mean {np.mean(rtfs):.1f}x (min {np.min(rtfs):.1f}x, max "
+          f"{np.max(rtfs):.1f}x); STE mean {a[:, 0].mean():+.3f} m ({a[:, 0].min():+.3f}..{a[:, 0].max():+.3f}), "
+          f"STE std {a[:, 1].mean():.3f} m ({a[:, 1].min():.3f}..{a[:, 1].max():.3f}), TSE std {a[:, 2].mean():.3f} m "
+          f"({a[:, 2].min():.3f}..{a[:, 2].max():.3f})", flush=True)
     latencies = free_running_latency(work, args.latency_s)
     if latencies.size:
         p50, p99 = np.percentile(latencies, [50, 99])

@@ -50,7 +50,7 @@ PAPER = {
 
 
 def controller_summary(design: ControllerDesign) -> dict[str, object]:
-    p = design.provenance
+    p = {**design.model.provenance, **design.provenance}  # a loaded controller file keeps it with its model
     return {"cross_track_max_m": p.get("cross_track_max_m"), "form": design.form.value,
             "disturbances": list(design.augmentation.names) if design.augmentation is not None else [],
             "margins": p.get("margins"), "k": design.k.tolist()}

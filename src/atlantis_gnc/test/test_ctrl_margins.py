@@ -113,14 +113,14 @@ def test_design_tool_default_y_max_is_the_smallest_keeping_the_margin(model, tmp
     out = tmp_path / "c.yaml"
     # the whole grid (the default floor of 0.3 m is pinned below)
     assert tool.main([str(model_file), "-o", str(out), "--family-dir", str(tmp_path / "fam"),
-                      "--min-cross-track-max-m", "0"]) == 0
+                      "--min-cross-track-max-m", "0", "--disturbances", "rudder_trim", "--rudder-angle-max-deg", "10"]) == 0
     text = capsys.readouterr().out
     chosen = float(text.split("y_max ")[1].split(" m")[0])
     spec = tool.default_disturbances(2.0)
     for y in [v for v in tool.MARGIN_GRID_M if v <= chosen]:
         d = tool.design_family(model, kind=tool.ControllerKind.LQG, design_speed_mps=2.0, rudder_rate_max_rad_s=math.radians(25),
                                cross_track_max_m=(y,), form=tool.DEFAULT_FORM, disturbances=spec,
-                               rudder_angle_max_rad=math.radians(tool.DEFAULT_RUDDER_ANGLE_MAX_DEG))[0][1]
+                               rudder_angle_max_rad=math.radians(10.0))[0][1]
         kept = loop_margins(d).delay_margin_s >= 0.2 and tool.steers_toward_line(d)
         assert kept == (y == chosen)  # nothing smaller keeps the margin; the chosen one does
     saved = load_controller(out)

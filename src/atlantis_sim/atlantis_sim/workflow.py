@@ -267,7 +267,7 @@ def speed_comparison(w: Workflow, lqg: ControllerDesign, *, speeds_mps: Sequence
 
 def lqg_label(design: ControllerDesign) -> str:
     """What the design tool chose: y_max, estimator form, disturbance states, delay margin."""
-    p = design.provenance
+    p = {**design.model.provenance, **design.provenance}  # a loaded controller file keeps it with its model
     aug = design.augmentation.names if design.augmentation is not None else ()
     margin = (p.get("margins") or {}).get("delay_margin_s")
     return (f"velocity-invariant, y_max {p.get('cross_track_max_m', float('nan')):g} m, {design.form.value} form, "

@@ -72,9 +72,16 @@ limit is not linear. On the demo's identified model every design below 0.3 m tha
 slewing at its limit (STE std 4-8 m offline), while 0.3 m held the line from 2, 5 and 8 m (0.16-0.17 m)."""
 MARGIN_GRID_M = (0.05, 0.075, 0.1, 0.125, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
 """The y_max searched for the default: the smallest keeping a delay margin of one GNC period, m."""
-DEFAULT_RUDDER_ANGLE_MAX_DEG = 10.0
-"""Bryson delta_max of the tool's default design, deg: a cost on the rudder angle that buys delay margin
-(bench/bench_control.py: the smallest y_max keeping one period goes from 0.15 m to 0.1 m)."""
+DEFAULT_RUDDER_ANGLE_MAX_DEG = math.inf
+"""Bryson delta_max of the tool's default design, deg: the paper's cost on the cross-track alone. A cost on the
+rudder angle (e.g. 10 deg) buys delay margin on bench/bench_control.py's model (the smallest y_max keeping one
+period goes from 0.15 to 0.1 m) but not tracking on the demo's: offline from 5 m at y_max 0.3 m, current form,
+STE std 0.160 m with 10 deg against 0.145 m without."""
+DEFAULT_DISTURBANCES = "none"
+"""The tool's default disturbance states. The rudder-trim state is an option (`--disturbances rudder_trim`):
+on bench/bench_control.py's model it removes the canted motor's offset (within 0.01 m), but on the demo's own
+identified model it did not (offline from 5 m, y_max 0.3 m: mean +0.074 m with it, +0.018 m without, STE std
+0.148 and 0.145 m), so it is not the default until that is understood."""
 DEFAULT_FORM = EstimatorForm.CURRENT
 """The estimator form of the tool's default design (chosen by the offline lockstep bench: bench/bench_control.py)."""
 
@@ -249,13 +256,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--azimuth-max-deg", type=float, default=math.inf, help="Bryson psi_max, deg (default inf)")
     parser.add_argument("--design-speed-mps", type=float, default=2.0, help="speed at which y_max is converted, m/s")
     parser.add_argument("--rudder-angle-max-deg", type=float, default=DEFAULT_RUDDER_ANGLE_MAX_DEG,
-                        help=f"Bryson delta_max, deg (default {DEFAULT_RUDDER_ANGLE_MAX_DEG:g}: a cost on the rudder angle, beyond "
-                             "the paper's cross-track-only cost; inf for the paper's)")
+                        help="Bryson delta_max, deg (default inf: the paper's cost on the cross-track alone; e.g. 10 "
+                             "adds a cost on the rudder angle)")
     parser.add_argument("--rudder-rate-max-deg-s", type=float, default=25.0, help="Bryson u_max and the command limit, deg/s")
     parser.add_argument("--form", choices=[f.value for f in EstimatorForm], default=DEFAULT_FORM.value,
                         help=f"estimator form of the LQG (default {DEFAULT_FORM.value})")
-    parser.add_argument("--disturbances", choices=["rudder_trim", "both", "cross_track_drift", "none"], default="rudder_trim",
-                        help="disturbance states of the LQG (default rudder_trim; both adds the cross-track drift)")
+    parser.add_argument("--disturbances", choices=["rudder_trim", "both", "cross_track_drift", "none"],
+                        default=DEFAULT_DISTURBANCES,
+                        help="disturbance states of the LQG (default none; rudder_trim estimates a rudder trim, both "
+                             "adds the cross-track drift)")
     parser.add_argument("--latency-s", type=float, default=DEFAULT_LATENCY_S, help="modelled command latency for the margins, s")
     parser.add_argument("--target-delay-margin-periods", type=float, default=DEFAULT_TARGET_DELAY_MARGIN_PERIODS,
                         help="without --cross-track-max-m, the y_max chosen is the smallest whose delay margin is at "
