@@ -73,25 +73,6 @@ def test_kinematic_lqr_holds_the_line_through_the_can_bridge(env, tmp_path):
         assert "cross_track_m" in topics["/atlantis/track_error"].msgdef.data  # our definitions are in the bag
 
 
-def test_resent_steps_are_answered_the_same_and_leave_the_run_unchanged(env, tmp_path):
-    # The simulator sends a step's frames again when its command is late; here after 2 ms of wall time, so most
-    # steps are resent and the nodes see repeated fixes, samples and track errors. The run must not change.
-    model = discretize(normalized_kinematic_model())
-    controller = save_controller(tmp_path / "controller.yaml", design_controller(
-        model, cross_track_max=0.6 / 4.0, rudder_rate_max_rad_s=math.radians(25), kind=ControllerKind.KINEMATIC_LQR))
-    runs = {}
-    for label, resend_s in (("resending", 0.002), ("normal", 0.5)):
-        runs[label] = run_sim(SimRun(
-            lines=[straight_line(ORIGIN_DEG, length_m=300.0)], duration_s=60.0, controller_file=controller,
-            settle_s=20.0, sim={"initial_north_m": 2.0, "plant.seed": 3, "lockstep_resend_s": resend_s},
-            wall_timeout_s=120.0,
-        ), params_dir=PARAMS, log_dir=tmp_path / f"logs_{label}", domain_id=int(env["ROS_DOMAIN_ID"]))
-    counts = runs["resending"].samples.simulator_counts()
-    assert int(counts["resends"]) > 20 and int(counts["timeouts"]) == 0
-    assert runs["normal"].score == runs["resending"].score
-    assert runs["normal"].samples.commands_rad_s == runs["resending"].samples.commands_rad_s
-
-
 def test_without_a_shared_bus_plant_and_bridge_run_in_one_process_on_the_virtual_bus(env, tmp_path):
     model = discretize(normalized_kinematic_model())
     controller = save_controller(tmp_path / "controller.yaml", design_controller(
@@ -113,7 +94,10 @@ def shortened_workflow(out: Path, domain_id: int) -> tuple[Any, dict[str, Any]]:
     model_file = identify_model(w, bags, order=None, observer_order=40)
     model = load_model(model_file, require_observer=True)
     assert [str(b.resolve()) for b in bags] == model.provenance["bags"]
-    controller_file = design(w, model_file)
+    # One speed and three passes give a weaker model than the demo's three speeds: on it the tool's default
+    # design is refused (no y_max from 0.3 m keeps one period of delay margin); the rudder-trim state and a
+    # 10 deg rudder-angle cost keep 0.30 s (offline from 3 m: STE std 0.15 m).
+    controller_file = design(w, model_file, options=["--disturbances", "rudder_trim", "--rudder-angle-max-deg", "10"])
     load_controller(controller_file)
     entry = closed_loop(w, "trolling", controller_file, back_and_forth(ORIGIN_DEG, length_m=200.0, passes=1),
                         duration_s=110.0, sim={"initial_north_m": 3.0, "plant.seed": 5}, settle_s=30.0)

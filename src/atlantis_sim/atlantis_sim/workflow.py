@@ -157,18 +157,19 @@ def identify_model(w: Workflow, bags: Sequence[Path], *, order: int | None, obse
 
 
 def design(w: Workflow, model_file: Path, *, cross_track_max_m: float | None = None,
-           design_speed_mps: float = 2.0) -> Path:
+           design_speed_mps: float = 2.0, options: Sequence[str] = ()) -> Path:
     """Run the `design` executable: LQG controller file, its margins and the y_max family.
 
     Without `cross_track_max_m` the tool picks the smallest y_max that keeps a
-    delay margin of one GNC period (and refuses, exit 2, when none does).
+    delay margin of one GNC period (and refuses, exit 2, when none does);
+    `options` go to the tool as they are (e.g. ``--disturbances rudder_trim``).
     """
     controller_file = w.out / "controller.yaml"
     args = [str(model_file), "-o", str(controller_file), "--kind", "lqg", "--design-speed-mps", str(design_speed_mps),
             "--family-dir", str(w.out / "design")]
     if cross_track_max_m is not None:
         args += ["--cross-track-max-m", str(cross_track_max_m)]
-    for line in _tool("design", args).splitlines():
+    for line in _tool("design", [*args, *options]).splitlines():
         w.say(f"  {line}")
     return controller_file
 
