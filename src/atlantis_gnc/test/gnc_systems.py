@@ -120,3 +120,11 @@ def pilot_records(
                 meta={"mean_speed_mps": float(run.speed_mps[keep].mean())},
             ))
     return records
+
+
+def with_kalman_gain(model: StateSpaceModel, *, process: float = 1e-4,
+                     noise: tuple[float, ...] = (1e-3, 1e-3, 1e-4)) -> StateSpaceModel:
+    """The model with a steady-state Kalman predictor gain G (x+ = ... - G e): deterministic, no identification."""
+    r = np.diag(np.square(noise))
+    p = scipy.linalg.solve_discrete_are(model.a.T, model.c.T, process * np.eye(model.n_states), r)
+    return model.replace(g=-model.a @ p @ model.c.T @ np.linalg.inv(model.c @ p @ model.c.T + r))

@@ -4,9 +4,8 @@ import math
 
 import numpy as np
 import pytest
-import scipy.linalg
 import yaml
-from gnc_systems import boat_model
+from gnc_systems import boat_model, with_kalman_gain
 
 from atlantis_gnc.core.disturbance import DisturbanceSpec
 from atlantis_gnc.core.errors import ModelFileError
@@ -20,12 +19,6 @@ from atlantis_gnc.core.lqg import (
     save_controller,
 )
 from atlantis_gnc.core.normalization import Normalization
-
-
-def with_kalman_gain(model, *, process=1e-4, noise=(1e-3, 1e-3, 1e-4)):
-    r = np.diag(np.square(noise))
-    p = scipy.linalg.solve_discrete_are(model.a.T, model.c.T, process * np.eye(model.n_states), r)
-    return model.replace(g=-model.a @ p @ model.c.T @ np.linalg.inv(model.c @ p @ model.c.T + r))
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,7 @@ import math
 import control
 import numpy as np
 import pytest
-import scipy.linalg
-from gnc_systems import boat_model
+from gnc_systems import boat_model, with_kalman_gain
 
 from atlantis_gnc.core.disturbance import DisturbanceSpec
 from atlantis_gnc.core.errors import DesignError
@@ -26,11 +25,6 @@ from atlantis_gnc.tools import design as tool
 RATE = 0.4363
 
 
-def with_kalman_gain(model, *, process=1e-4, noise=(1e-3, 1e-3, 1e-4)):
-    """The model with a steady-state Kalman predictor gain G (x+ = ... - G e): deterministic, no identification."""
-    r = np.diag(np.square(noise))
-    p = scipy.linalg.solve_discrete_are(model.a.T, model.c.T, process * np.eye(model.n_states), r)
-    return model.replace(g=-model.a @ p @ model.c.T @ np.linalg.inv(model.c @ p @ model.c.T + r))
 
 
 @pytest.fixture(scope="module")
