@@ -9,8 +9,15 @@ Modules, one concept each:
 - :mod:`.okid`          observer Markov parameters (eq. 12-21)
 - :mod:`.era`           ERA and ERA/DC realization, Hankel singular values
 - :mod:`.identification` OKID -> ERA/DC -> A, B, C, D, G
+- :mod:`.order_selection` the model order chosen on held-out passes
+- :mod:`.model_checks`  signs, pole kinds, closed-loop data
 - :mod:`.validation`    reconstruction of held-out passes (Fig. 8-9)
-- :mod:`.lqg`           the LQG step (eq. 30-31) and the controller file
+- :mod:`.lqg`           the LQG step (eq. 30-31) in two estimator forms, and the controller file
+- :mod:`.disturbance`   disturbance states (rudder trim, cross-track drift) and their observer gain
+- :mod:`.margins`       gain, phase and delay margins of the loop (python-control)
+- :mod:`.ilos`          integral line-of-sight guidance, the peer baseline
+- :mod:`.pacing`, :mod:`.sample_sync` the fix that paces a GNC step, the samples that belong to it
+- :mod:`.control_loop`  the controller's step by stamps (gaps, duplicates, holds, resets, turns)
 - :mod:`.geodesy`, :mod:`.guidance` line geometry and the mission
 """
 
