@@ -35,6 +35,10 @@ __all__ = ["Driver", "SimRun", "ClosedLoopRun", "run_sim", "straight_line", "bac
 
 UDP_MULTICAST_GROUP = "239.74.163.2"
 """python-can's default IPv4 group; routed to loopback inside the private namespace (as in params/sim.yaml)."""
+CONTROLLER_STATE = "/atlantis/controller/state"
+RECORDER_WIRED = "/atlantis/recorder/wired"
+"""The recorder announces here that every topic it records is matched; the simulator starts after that, so a
+bag holds every sample of the run from `record_from_s` on, on a busy machine too."""
 SIM_OVERLAY = "sim.yaml"
 """The parameter file every simulated node gets after its own (use_sim_time, the simulated bus)."""
 
@@ -112,9 +116,13 @@ def _recorded_topics(run: SimRun, params_dir: Path) -> set[str]:
     if run.record_bag is None:
         return set()
     if "topics" in run.recorder:
-        return {str(t) for t in run.recorder["topics"]}  # type: ignore[attr-defined]
-    data = yaml.safe_load((params_dir / "recorder.yaml").read_text())
-    return {str(t) for t in data["/**/recorder"]["ros__parameters"]["topics"]}
+        topics = {str(t) for t in run.recorder["topics"]}  # type: ignore[attr-defined]
+    else:
+        data = yaml.safe_load((params_dir / "recorder.yaml").read_text())
+        topics = {str(t) for t in data["/**/recorder"]["ros__parameters"]["topics"]}
+    if run.driver is Driver.PILOT:
+        topics.discard(CONTROLLER_STATE)  # the pilot publishes none: the recorder would wait for it forever
+    return topics
 
 
 _runs = itertools.count()
@@ -156,9 +164,11 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
         executor = EventsExecutor(context=context)
         executor.add_node(monitor)
         with node_graph(log_dir, env) as graph:
+            recorded = _recorded_topics(run, params_dir)
             if run.record_bag is not None:
                 graph.start(NodeSpec("atlantis_gnc", "recorder", [params_dir / "recorder.yaml", sim],
-                                     {"output": str(run.record_bag), **run.recorder}))
+                                     {"output": str(run.record_bag), "announce_wired": RECORDER_WIRED, **run.recorder,
+                                      "topics": sorted(recorded)}))
             if not one_process:
                 graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [params_dir / "can_bridge.yaml", sim], can))
             graph.start(NodeSpec("atlantis_gnc", "line_guidance", [params_dir / "line_guidance.yaml", sim],
@@ -171,14 +181,15 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
                                      dict(run.pilot)))
             # every node above and the monitor run on sim time: the plant starts its clock once they listen
             listeners = len(graph.processes) + 1 + int(one_process)
-            recorded = _recorded_topics(run, params_dir)
             wired = {  # the GNC chain, the scorer and the recorder subscribed before the first fix is sent
                 "/atlantis/gps/fix": 1, "/atlantis/rudder/angle": 1, "/atlantis/heading": 1, "/atlantis/gps/velocity": 1,
                 "/atlantis/track_error": 2, "/atlantis/rudder/command": 2,
             }
             wired = {t: n + int(t in recorded) for t, n in wired.items()}
             plant = {**can, **origin, "start_after_clock_subscribers": listeners, "start_after_truth_subscribers": 1,
-                     "start_after_subscribers": [f"{t}={n}" for t, n in wired.items()], **run.sim}
+                     "start_after_subscribers": [f"{t}={n}" for t, n in wired.items()],
+                     **({"start_after_publishers": [f"{RECORDER_WIRED}=1"]} if run.record_bag is not None else {}),
+                     **run.sim}
             if one_process:
                 graph.start(NodeSpec("atlantis_sim", "sim_with_bridge",
                                      [params_dir / "plant_sim.yaml", params_dir / "can_bridge.yaml", sim], plant))

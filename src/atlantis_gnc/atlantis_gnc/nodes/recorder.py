@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.errors import WriterError
+from std_msgs.msg import Empty
 
 from atlantis_gnc.core.bags import atlantis_typestore
 from atlantis_gnc.ros import ParameterSpec, declare_parameters, run_node
@@ -39,6 +40,8 @@ PARAMETERS = (
     ParameterSpec("topics", IDENTIFICATION_TOPICS, "topics to record", read_only=True),
     ParameterSpec("discovery_period_s", 0.5, "how often to look for the types of topics not yet seen, s (wall)", 0.05, 10.0, read_only=True),
     ParameterSpec("queue_depth", 1000, "subscription queue depth", 1, 100000, read_only=True),
+    ParameterSpec("announce_wired", "", "once every recorded topic's subscription has matched a publisher, create a "
+                  "publisher on this topic (std_msgs/Empty), so that a simulator can wait for it; empty: no", read_only=True),
     ParameterSpec("record_from_s", 0.0, "messages whose header stamp is earlier are not written (counted), s; "
                   "e.g. the start-up of a simulation, so that every run's bag begins at the same sample", 0.0, 1e10, read_only=True),
 )
@@ -68,11 +71,23 @@ class RecorderNode(Node):
         self.closed = False
         self.record_from_ns = round(p["record_from_s"] * 1e9)
         self.skipped = 0
+        self.p = p
+        self.announced: Any = None
         self.create_timer(p["discovery_period_s"], self.discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(0.01, self.announce_when_wired, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {sorted(self.pending)} to {self.path} ({p['storage']})")
         self.discover()
 
+    def announce_when_wired(self) -> None:
+        """Create the `announce_wired` publisher once all the recorded topics' subscriptions are matched."""
+        if self.announced is not None or self.pending or not self.p["announce_wired"]:
+            return
+        if all(sub.get_publisher_count() > 0 for sub in self.subscriptions if sub.topic_name in self.counts):
+            self.announced = self.create_publisher(Empty, self.p["announce_wired"], 1)
+            self.get_logger().info(f"every recorded topic matched; announced on {self.p['announce_wired']}")
+
     def discover(self) -> None:
+        self.announce_when_wired()
         if not self.pending:
             return
         for topic, types in self.get_topic_names_and_types():

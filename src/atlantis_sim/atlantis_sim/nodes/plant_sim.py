@@ -88,6 +88,8 @@ PARAMETERS = (
     ParameterSpec("start_after_truth_subscribers", 0, "and for this many true-state subscribers (a scorer)", 0, 100, read_only=True),
     ParameterSpec("start_after_subscribers", [""], "and for these subscriptions to be in the graph: 'topic=count' "
                   "each (the GNC chain wired before the first fix); [''] for none", read_only=True),
+    ParameterSpec("start_after_publishers", [""], "and for these publishers to be in the graph: 'topic=count' each "
+                  "(e.g. a recorder's announce_wired topic); [''] for none", read_only=True),
     ParameterSpec("start_timeout_s", 20.0, "start anyway after this long waiting for them, s (wall)", 0.0, 600.0, read_only=True),
     ParameterSpec("command_timeout_s", 0.5, "without a valid rudder command frame for this long the actuator holds, s (sim)", 0.05, 10.0, read_only=True),
 )
@@ -96,7 +98,8 @@ PARAMETERS = (
 def _topic_count(item: str) -> tuple[str, int]:
     topic, _, count = item.partition("=")
     if not topic or not count.isdigit():
-        raise ValueError(f"parameter start_after_subscribers takes 'topic=count' items; found {item!r}")
+        raise ValueError(f"parameters start_after_subscribers and start_after_publishers take 'topic=count' items; "
+                         f"found {item!r}")
     return topic, int(count)
 
 
@@ -161,7 +164,8 @@ class PlantSimNode(Node):
         self.steps_per_tick = max(1, round(p["speed_factor"] * p["wall_tick_s"] / params.step_s))
         self.wall_start: tuple[float, float] | None = None
         self.created_s = time.monotonic()
-        self.wired = [_topic_count(item) for item in p["start_after_subscribers"] if item]
+        self.wired = [_topic_count(item) for item in p["start_after_subscribers"] or () if item]
+        self.announced = [_topic_count(item) for item in p["start_after_publishers"] or () if item]
         self.started = False
         self.step_frames: dict[int, list[tuple[int, bytes]]] = {}  # stamp_ms -> the frames sent at that fix
         self.heartbeat_ids = {self.codec.frame_id(n) for n in self.schedule if n.startswith("Heartbeat_")}
@@ -236,7 +240,8 @@ class PlantSimNode(Node):
         waited = time.monotonic() - self.created_s
         listening = (self.clock_pub.get_subscription_count() >= self.p["start_after_clock_subscribers"]
                      and self.truth_pub.get_subscription_count() >= self.p["start_after_truth_subscribers"]
-                     and all(self.count_subscribers(topic) >= count for topic, count in self.wired))
+                     and all(self.count_subscribers(topic) >= count for topic, count in self.wired)
+                     and all(self.count_publishers(topic) >= count for topic, count in self.announced))
         if listening or waited > self.p["start_timeout_s"]:
             self.started = True
             self.get_logger().info(f"starting after {waited:.1f} s with {self.clock_pub.get_subscription_count()} /clock subscribers")
