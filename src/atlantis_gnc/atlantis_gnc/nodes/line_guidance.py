@@ -35,7 +35,7 @@ from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
 from atlantis_gnc.core.pacing import FixPacer
 from atlantis_gnc.core.sample_sync import FixSynchronizer, SensorBuffer, StepInputs
 from atlantis_gnc.ros import (
-    COMMAND_QOS,
+    LOSSLESS_QOS,
     SENSOR_STREAM_QOS,
     ParameterSpec,
     declare_parameters,
@@ -109,7 +109,7 @@ class LineGuidanceNode(Node):
         self.create_subscription(TwistStamped, "/atlantis/gps/velocity", self.on_velocity, SENSOR_STREAM_QOS)
         self.create_subscription(RudderAngle, "/atlantis/rudder/angle", self.on_rudder, SENSOR_STREAM_QOS)
         self.create_subscription(Heading, "/atlantis/heading", self.on_heading, SENSOR_STREAM_QOS)
-        self.publisher = self.create_publisher(TrackError, "/atlantis/track_error", COMMAND_QOS)
+        self.publisher = self.create_publisher(TrackError, "/atlantis/track_error", LOSSLESS_QOS)
         self.create_service(SetMission, "/atlantis/set_mission", self.on_set_mission)
         self.create_timer(min(0.01, p["sample_wait_timeout_s"]), self.on_wait_timer, clock=self.wall)
 

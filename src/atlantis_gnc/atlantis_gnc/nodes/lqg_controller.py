@@ -27,7 +27,15 @@ from atlantis_gnc.core.control_loop import CommandKind, ControlDecision, Control
 from atlantis_gnc.core.errors import ModelFileError
 from atlantis_gnc.core.guidance import Phase
 from atlantis_gnc.core.lqg import load_controller
-from atlantis_gnc.ros import COMMAND_QOS, ParameterSpec, declare_parameters, ns_to_stamp, run_node, stamp_to_ns
+from atlantis_gnc.ros import (
+    COMMAND_QOS,
+    LOSSLESS_QOS,
+    ParameterSpec,
+    declare_parameters,
+    ns_to_stamp,
+    run_node,
+    stamp_to_ns,
+)
 from atlantis_msgs.msg import ControllerState, RudderCommand, TrackError
 
 __all__ = ["LqgControllerNode", "main", "PARAMETERS"]
@@ -73,8 +81,8 @@ class LqgControllerNode(Node):
         self.stale_after_ns = round(p["stale_after_s"] * 1e9)
         self.last_input_ns = self.get_clock().now().nanoseconds
         self.last_command: RudderCommand | None = None
-        self.command_pub = self.create_publisher(RudderCommand, "/atlantis/rudder/command", COMMAND_QOS)
-        self.state_pub = self.create_publisher(ControllerState, "/atlantis/controller/state", COMMAND_QOS)
+        self.command_pub = self.create_publisher(RudderCommand, "/atlantis/rudder/command", LOSSLESS_QOS)
+        self.state_pub = self.create_publisher(ControllerState, "/atlantis/controller/state", LOSSLESS_QOS)
         self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, COMMAND_QOS)
         self.create_timer(self.design.model.dt_s, self.on_watchdog)
         self.get_logger().info(
