@@ -25,6 +25,11 @@ setup(
             "identify = atlantis_gnc.tools.identify:main",
             "atlantis-identify = atlantis_gnc.tools.identify:main",
             "recorder = atlantis_gnc.nodes.recorder:main",
+            "ilos_controller = atlantis_gnc.nodes.ilos_controller:main",
+            "standard_views = atlantis_gnc.nodes.standard_views:main",
+            "foxglove_bridge = atlantis_gnc.nodes.foxglove_bridge:main",
+            "replay = atlantis_gnc.tools.replay:main",
+            "atlantis-replay = atlantis_gnc.tools.replay:main",
         ],
     },
 )

@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerState.msg"
   "msg/Line.msg"
   "msg/TrueState.msg"
+  "msg/WingCommand.msg"
   "srv/SetMission.srv"
   DEPENDENCIES std_msgs
 )

@@ -17,3 +17,10 @@ float64[] state_estimate        # x_hat after the update
 float64[] innovation            # y - (C x_hat + D u) before the update
 float64 rudder_rate_command_rad_s
 bool saturated
+uint8 FAILSAFE_NONE = 0
+uint8 FAILSAFE_DEAD_RECKONING = 1   # fix lost or invalid: cross-track dead-reckoned from heading and hull speed
+uint8 FAILSAFE_HEADING_HOLD = 2     # fix lost longer: hold the line's course on the heading sensor
+uint8 FAILSAFE_CENTRE_RUDDER = 3    # rudder driven to centre at a bounded rate
+uint8 FAILSAFE_MISSION_END = 4      # mission done: rudder centred, wing feathered
+uint8 failsafe                      # the failsafe acting on this step
+string failsafe_reason              # why ("" with FAILSAFE_NONE)

@@ -30,3 +30,9 @@ uint8 normalization
 float64 normalization_speed_mps # V_n actually used
 float64 cross_track_normalized  # Y over the normalization, units per `normalization`
 float64 azimuth_error_normalized # psi / V_n [s/m]
+uint8 SOURCE_GPS = 0            # cross-track and azimuth error from this step's fix
+uint8 SOURCE_DEAD_RECKONING = 1 # no usable fix: cross-track dead-reckoned from heading and hull speed since the last good fix, psi from the heading
+uint8 position_source
+float64 fix_lost_s              # time since the last good fix, s (0 with SOURCE_GPS)
+float64 yaw_rate_rad_s          # yaw rate of this step's heading sample, rad/s, positive counter-clockwise
+uint32 outliers_rejected        # fixes rejected as unreachable from the last good one, since start
