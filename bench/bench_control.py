@@ -56,7 +56,9 @@ from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
 from atlantis_gnc.core.records import IoRecord
 from atlantis_gnc.core.statespace import StateSpaceModel, load_model, save_model
 from atlantis_gnc.tools.design import (
+    DEFAULT_MIN_CROSS_TRACK_MAX_M,
     DEFAULT_RUDDER_ANGLE_MAX_DEG,
+    MARGIN_GRID_M,
     default_cross_track_max,
     default_disturbances,
     normalized_cross_track_max,
@@ -74,6 +76,8 @@ TRIM_STEP_S = 150.0
 TRIM_STEP_RAD = math.radians(3.0)
 TUNING_SEED = 99
 EVALUATION_SEEDS = (1, 2, 3, 4, 5)
+TOOL_GRID_M = tuple(y for y in MARGIN_GRID_M if y >= DEFAULT_MIN_CROSS_TRACK_MAX_M)
+"""The y_max atlantis-design searches by default (the smallest keeping one GNC period of delay margin)."""
 FALLBACK_Y_MAX_M = 0.5
 """The LQG y_max when no y_max of the tool's grid keeps the delay margin on the model (said in the output)."""
 
@@ -269,7 +273,7 @@ def contenders(model: StateSpaceModel, *, cross_track_max_m: float | None, ilos:
             try:
                 y_max, design, margins = default_cross_track_max(model, kind=ControllerKind.LQG, design_speed_mps=design_speed_mps,
                                                                  rudder_rate_max_rad_s=RATE_LIMIT, form=form, disturbances=spec,
-                                                             rudder_angle_max_rad=delta_max)
+                                                                 rudder_angle_max_rad=delta_max, grid_m=TOOL_GRID_M)
             except MarginError as exc:
                 log(f"  {form.value} + {which}: {exc}; taking y_max {FALLBACK_Y_MAX_M} m")
                 y_max = FALLBACK_Y_MAX_M

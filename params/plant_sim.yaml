@@ -26,7 +26,22 @@
     start_after_clock_subscribers: 0  # wait for this many /clock subscribers (the sim-time nodes) before starting
     start_after_truth_subscribers: 0  # and for this many true-state subscribers (a scorer)
     start_timeout_s: 20.0        # s (wall), start anyway after this
-    command_timeout_s: 0.5       # s (sim), the rudder actuator holds without a valid command (the DBC's contract)
+    command_timeout_s: 0.5       # s (sim), without a valid command the rudder actuator centres on its own (the DBC's contract):
+    actuator_centring_time_constant_s: 0.5   # s, rate = clip(-angle / this, +-actuator_centring_rate_max_rad_s)
+    actuator_centring_rate_max_rad_s: 0.174533  # rad/s (10 deg/s)
+    module_refusal_window_s: 1.0 # s (sim), heartbeat status 2 this long after a module refused a command frame
+    wing_command_timeout_s: 3.0  # s (sim), without a valid WingCommand the wing feathers (the DBC's contract); 0: never
+    wing_first_frame_grace_s: 5.0  # s (sim), at power-up the wing trims this long before that count starts
+    faults:                      # fault injection (atlantis_sim.core.faults), sim s; windows [start, duration, ...]
+      gps_no_fix_windows_s: []   # GPS frames go on with fix_status 0, position and velocity frozen
+      gps_silent_windows_s: []   # no GPS frames at all
+      heading_silent_windows_s: []  # no heading frames
+      actuator_unplugged_windows_s: []  # the actuator applies no frame and sends no heartbeat
+      gps_jump_at_s: -1.0        # s, the first GPS epoch at or after it is moved north by gps_jump_m; negative: none
+      gps_jump_m: 50.0           # m
+      error_frames_at_s: []      # an error frame (error passive) and a bus-off error frame at each of these times
+      gps_silent_lockstep: true  # lockstep, GPS silent: each epoch that would pace is a step the GNC's deadline step answers
+      gps_silent_deadline_s: 0.08  # s, that deadline step's delay after the epoch (line_guidance's fix_timeout_s)
     plant:                       # atlantis_sim.core.plant.PlantParameters: SI units, angles in radians
       lever_m: 3.62
       yaw_lag_s: 0.6

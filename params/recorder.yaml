@@ -2,7 +2,7 @@
 /**/recorder:
   ros__parameters:
     output: ""                   # bag directory to create; required
-    storage: mcap                # mcap or sqlite3
+    storage: mcap                # mcap or sqlite3: both readable after a crash (SIGKILL, power loss)
     topics:
       - /atlantis/track_error
       - /atlantis/rudder/command
@@ -13,3 +13,7 @@
       - /atlantis/water_speed
     discovery_period_s: 0.5      # s (wall)
     queue_depth: 1000
+    flush_period_s: 0.25         # s (wall): bag and metadata.yaml on the disk this often; a crash loses at most this
+    max_bag_size_mb: 0.0         # MB (10^6 bytes) per storage file, then a new file in the bag; 0: never
+    max_bag_duration_s: 0.0      # s (log time) per storage file, then a new file in the bag; 0: never
+    max_held_messages: 100000    # held while the clock is not valid (use_sim_time, no /clock yet), then the oldest dropped

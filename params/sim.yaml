@@ -23,6 +23,9 @@
 /**/lqg_controller:
   ros__parameters:
     use_sim_time: true
+/**/ilos_controller:
+  ros__parameters:
+    use_sim_time: true
 /**/identification_pilot:
   ros__parameters:
     use_sim_time: true

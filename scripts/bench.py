@@ -3,6 +3,7 @@
 
     python3 scripts/atlantis.py bench                  # all
     python3 scripts/atlantis.py bench identification   # bench/bench_identification.py
+    python3 scripts/atlantis.py bench faults -- --trials 5 --soak-sim-s 600   # options after -- go to the benchmark
 """
 
 from __future__ import annotations
@@ -14,7 +15,10 @@ from pathlib import Path
 BENCH = Path(__file__).resolve().parent.parent / "bench"
 
 
-def main(names: list[str]) -> int:
+def main(argv: list[str]) -> int:
+    split = next((i for i, a in enumerate(argv) if a.startswith("-")), len(argv))
+    names, options = argv[:split], argv[split:]
+    options = options[1:] if options[:1] == ["--"] else options
     scripts = [BENCH / f"bench_{n}.py" for n in names] if names else sorted(BENCH.glob("bench_*.py"))
     missing = [s.name for s in scripts if not s.exists()]
     if missing:
@@ -24,7 +28,7 @@ def main(names: list[str]) -> int:
     failed = 0
     for script in scripts:
         print(f"==> {script.name}", flush=True)
-        failed |= subprocess.run([sys.executable, str(script)]).returncode != 0
+        failed |= subprocess.run([sys.executable, str(script), *options]).returncode != 0
     return 1 if failed else 0
 
 

@@ -9,9 +9,18 @@ No simulator: the bridge talks to the boat's modules on a real CAN interface
 `ip link set can0 up type can bitrate 1000000`). Every node uses its file in
 params/ and runs on the wall clock; each can also be started alone with
 `ros2 run <package> <node> --ros-args --params-file params/<node>.yaml`.
-Ctrl-C stops the graph; the controller and the bridge send the hold command
-as they stop. When a node dies the graph is stopped and the script exits 1
-(the bridge's watchdog and the actuator's own timeout hold the rudder).
+Ctrl-C stops the graph; the controller and the bridge send their safe
+commands as they stop. A GNC node that dies (bridge, guidance, controller,
+pilot) is restarted by the supervisor (atlantis_gnc.graph: after 0.1 s,
+doubling per death up to 5 s; at most `--max-restarts` within
+`--restart-window-s`), each death and restart logged to `graph.log` beside the
+node logs and to stderr; while it is gone the bridge's failsafe covers for a
+controller or guidance (MODE_SAFE: the rudder to centre at a bounded rate),
+and the actuator's own DBC contract for the bridge (it centres the rudder
+after 0.5 s without a valid frame). When the limit is reached, or a node
+exits with a configuration error (exit 2), the graph is stopped and the script
+exits 1. A recorder that dies is not restarted (its bag would exist) and the
+boat goes on without it.
 """
 
 from __future__ import annotations
@@ -23,9 +32,10 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from atlantis_gnc.graph import GraphError, NodeSpec, node_graph
+from atlantis_gnc.graph import GraphError, NodeSpec, RestartPolicy, node_graph
 
 ROOT = Path(__file__).resolve().parent.parent
+_SUPERVISE_PERIOD_S = 0.05  # s: a death is seen within this, well inside the bridge's 0.4 s failsafe budget
 PARAMS = ROOT / "params"
 
 
@@ -43,9 +53,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-record", action="store_true")
     parser.add_argument("--logs", type=Path, default=ROOT / "out" / "boat" / "logs")
     parser.add_argument("--duration-s", type=float, default=0.0, help="stop after this long (0: until Ctrl-C)")
+    parser.add_argument("--max-restarts", type=int, default=5, help="restarts of one node allowed within the window "
+                        "(default 5; 0: a death stops the graph)")
+    parser.add_argument("--restart-window-s", type=float, default=60.0, help="window of --max-restarts, s (default 60)")
     args = parser.parse_args(argv)
     if args.controller is not None and not args.controller.is_file():
         parser.error(f"--controller {args.controller}: no such file")
+    try:
+        policy = RestartPolicy(max_restarts=args.max_restarts, window_s=args.restart_window_s)
+    except ValueError as exc:
+        parser.error(f"--max-restarts/--restart-window-s: {exc}")
+    recorder_policy = RestartPolicy(max_restarts=0, required=False)
 
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     stop = {"now": False}
@@ -54,10 +72,11 @@ def main(argv: list[str] | None = None) -> int:
     lines = [v for line in (args.line or []) for v in line] or [0.0]
     started = time.monotonic()
     try:
-        with node_graph(args.logs / stamp) as graph:
+        with node_graph(args.logs / stamp, policy=policy) as graph:
             if not args.no_record:
                 bag = args.record or ROOT / "out" / "boat" / stamp
-                graph.start(NodeSpec("atlantis_gnc", "recorder", [PARAMS / "recorder.yaml"], {"output": str(bag)}))
+                graph.start(NodeSpec("atlantis_gnc", "recorder", [PARAMS / "recorder.yaml"], {"output": str(bag)}),
+                            recorder_policy)
                 print(f"[boat] recording to {bag}", flush=True)
             graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [PARAMS / "can_bridge.yaml"],
                                  {"interface": args.interface, "channel": args.channel}))
@@ -70,13 +89,15 @@ def main(argv: list[str] | None = None) -> int:
                                      {"controller_file": str(args.controller.resolve())}))
             print(f"[boat] {', '.join(graph.processes)} running on {args.interface}:{args.channel}; "
                   f"logs in {args.logs / stamp}; Ctrl-C stops", flush=True)
+            print(f"[boat] pids: {({label: p.pid for label, p in graph.processes.items()})}", flush=True)
             while not stop["now"] and not (args.duration_s and time.monotonic() - started > args.duration_s):
-                graph.check_alive()
-                time.sleep(0.2)
+                graph.supervise()
+                time.sleep(_SUPERVISE_PERIOD_S)
         codes = graph.stop()
     except GraphError as exc:
         print(f"[boat] {exc}", file=sys.stderr, flush=True)
         return 1
+    print(f"[boat] restarts: {graph.restart_counts}", flush=True)
     print(f"[boat] stopped: {codes}", flush=True)
     return 0 if all(code == 0 for code in codes.values()) else 1
 

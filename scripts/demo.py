@@ -7,10 +7,17 @@
 3. `design`: LQR by Bryson's rule (cost on cross-track, eq. 29) -> LQG controller;
 4. closed-loop line following across real node processes over DDS and a
    python-can bus (plant_sim, can_bridge, line_guidance, lqg_controller,
-   recorder): under the trolling motor (two lines with a turn) and under the
-   wing sail in gusty wind, each scored as STE (from the GPS) and TSE (true);
-5. the kinematic fixed-speed LQR against the velocity-invariant controllers
-   across speeds (section 3), offline on the same plant model.
+   recorder), in lockstep, in issue 12's scenarios (trolling motor at 2 m/s on
+   two lines with a turn, at 1.5 and 3 m/s; wing sail in gusty wind; a 0.1 m/s
+   cross current; a rudder-trim step), each also with the ILOS baseline
+   (ilos_controller) in place of the LQG, scored as STE (from the GPS), TSE
+   (true), mean offset, rudder activity and worst excursion, against the
+   issue's targets;
+5. the kinematic fixed-speed LQR, the velocity-invariant controllers, the LQG
+   and ILOS across speeds (section 3), offline on the same plant model.
+
+Runs go two at a time (`--processes`), each in a network namespace of its
+own; in lockstep the figures do not depend on that or on the machine's load.
 
 Everything goes to out/demo/ (or --out): bags, model and controller files,
 identification report and plots, figures, node logs, summary.json and
@@ -29,15 +36,17 @@ from pathlib import Path
 
 from atlantis_gnc.core.lqg import ControllerDesign, load_controller
 from atlantis_gnc.core.statespace import load_model
-from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, back_and_forth, straight_line
+from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, Driver
 from atlantis_sim.workflow import (
-    ORIGIN_DEG,
     SCORE_KEYS,
     Workflow,
-    closed_loop,
+    assess_targets,
+    closed_loops,
+    demo_scenarios,
     design,
     identification_runs,
     identify_model,
+    ilos_parameters,
     speed_comparison,
 )
 
@@ -77,7 +86,18 @@ def main(argv: list[str] | None = None) -> int:
                              "inside the private namespace, else virtual")
     parser.add_argument("--can-channel", help="default: the udp_multicast group, or 'atlantis' for virtual")
     parser.add_argument("--pass-length-m", type=float, default=250.0, help="length of an identification pass, m")
+    parser.add_argument("--scenario-s", type=float, default=240.0,
+                        help="sim duration of the single-line scenarios, s (the trim step comes at half of it)")
+    parser.add_argument("--processes", type=int, default=2,
+                        help="simulated runs side by side, each in a network namespace of its own (1: one at a time)")
+    parser.add_argument("--live", action="store_true",
+                        help="start the live view with each closed loop (Foxglove on ws://127.0.0.1:8765; runs one at "
+                             "a time). Outside the private namespace, e.g. `python3 scripts/atlantis.py run -- python3 "
+                             "scripts/demo.py --live`, so that a Foxglove app on this machine can connect")
     args = parser.parse_args(argv)
+    if args.live and private:
+        print("[demo] note: inside the private network namespace the live view is reachable only from within it",
+              flush=True)
     out: Path = args.out
     if out.exists():
         shutil.rmtree(out)
@@ -86,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     channel = args.can_channel or (UDP_MULTICAST_GROUP if args.can_interface == "udp_multicast" else "atlantis")
     w = Workflow(out=out, params_dir=ROOT / "params", speed_factor=args.speed_factor,
                  domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")), can_interface=args.can_interface,
-                 can_channel=channel, log=lambda s: print(s, flush=True))
+                 can_channel=channel, log=lambda s: print(s, flush=True),
+                 processes=1 if args.live else args.processes, live=args.live)
     w.say(f"outputs in {out}; network: {os.environ.get('ATLANTIS_NETNS', 'unknown')} namespace; "
           f"CAN: {args.can_interface}:{channel}")
 
@@ -95,13 +116,16 @@ def main(argv: list[str] | None = None) -> int:
     controller_file = design(w, model_file, cross_track_max_m=args.cross_track_max_m)
     model = load_model(model_file)
 
-    trolling = closed_loop(w, "trolling", controller_file, back_and_forth(ORIGIN_DEG, length_m=300.0, passes=2),
-                           duration_s=360.0, sim={"initial_north_m": 5.0, "plant.seed": 21})
-    wing = closed_loop(w, "wing", controller_file, [straight_line(ORIGIN_DEG, length_m=900.0)], duration_s=330.0,
-                       sim={"plant.propulsion": "wing_sail", "plant.seed": 22, "initial_north_m": 5.0})
-    w.say("section 3: fixed-speed against velocity-invariant controllers across speeds (offline, same plant)")
+    scenarios = demo_scenarios(scenario_s=args.scenario_s)
+    entries = closed_loops(w, [(s, Driver.CONTROLLER, controller_file) for s in scenarios]
+                           + [(s, Driver.ILOS, None) for s in scenarios])
+    runs = {s.name: e for s, e in zip(scenarios, entries[:len(scenarios)], strict=True)}
+    ilos = {s.name: e for s, e in zip(scenarios, entries[len(scenarios):], strict=True)}
+    w.say("section 3: fixed-speed against velocity-invariant controllers and ILOS across speeds (offline, same plant)")
     comparison = speed_comparison(w, load_controller(controller_file), speeds_mps=[1.0, 2.0, 4.0, 6.0, 8.0, 10.0],
+                                  ilos=ilos_parameters(w.params_dir),
                                   kinematic_cross_track_max_m=args.kinematic_cross_track_max_m)
+    targets = assess_targets(runs, ilos, comparison)
 
     summary = {
         "model_order": model.n_states,
@@ -113,7 +137,10 @@ def main(argv: list[str] | None = None) -> int:
                   "held_out_windowed_fit_pct": model.provenance.get("held_out_windowed_fit_pct")},
         "controller": {"file": str(controller_file), **controller_summary(load_controller(controller_file))},
         "pace": w.describe_pace(),
-        "runs": {"trolling": trolling, "wing": wing},
+        "scenarios": {s.name: s.title for s in scenarios},
+        "runs": runs,
+        "ilos": ilos,
+        "targets": targets,
         "speed_comparison": comparison,
         "paper": PAPER,
         "total_wall_s": time.monotonic() - started,
@@ -126,17 +153,29 @@ def main(argv: list[str] | None = None) -> int:
         f"order: {model.provenance.get('order_choice') or 'given with --order'}; held-out 20 s windowed fit "
         f"(Y, psi, delta) {model.provenance.get('held_out_windowed_fit_pct')} %",
     ]
-    for name, entry in (("trolling motor", trolling), ("wing sail", wing)):
-        text.append(
-            f"{name}: STE mean {entry['cross_track_mean_m']:+.3f} m, std {entry['cross_track_std_m']:.3f} m; "
-            f"TSE mean {entry['true_cross_track_mean_m']:+.3f} m, std {entry['true_cross_track_std_m']:.3f} m; "
-            f"speed {entry['speed_min_mps']:.1f}-{entry['speed_max_mps']:.1f} m/s; {entry['pace']}, "
-            f"{entry['lockstep_timeouts']} lockstep timeouts, "
-            f"{entry['warn_diagnostics_while_tracking']} WARN/STALE diagnostics and "
-            f"{entry['safe_holds_while_tracking']} safe holds while tracking"
-            + (f"; wind {entry['wind_min_mps']:.1f}-{entry['wind_max_mps']:.1f} m/s "
-               f"({100 * entry['wind_variation']:.0f} % of its mean)" if "wind_mean_mps" in entry else "")
-        )
+    text.append(f"{'scenario':<14} {'ctrl':<5} {'STE mean':>9} {'STE std':>8} {'TSE std':>8} {'nav std':>8} "
+                f"{'offset':>8} {'worst':>6} {'rudder':>7} {'at limit':>8}")
+    for s in scenarios:
+        for label, entry in (("LQG", runs[s.name]), ("ILOS", ilos[s.name])):
+            text.append(
+                f"{s.name:<14} {label:<5} {entry['cross_track_mean_m']:>+9.3f} {entry['cross_track_std_m']:>8.3f} "
+                f"{entry['true_cross_track_std_m']:>8.3f} {entry['navigation_error_std_m']:>8.3f} {entry['offset_m']:>+8.3f} "
+                f"{entry['worst_cross_track_m']:>6.2f} {entry['rudder_angle_std_deg']:>6.2f}d "
+                f"{100 * entry['rate_limited_fraction']:>7.1f}%")
+    text.append("(m; STE from the GPS, TSE true, nav std: the GPS error across the line; offset: mean STE, the trim step's "
+                "from 50 s after the step; worst: largest |STE| after settling; rudder: std of the angle; at limit: "
+                "commands at the rate limit)")
+    for name, entry in runs.items():
+        text.append(f"{name}: speed {entry['speed_min_mps']:.1f}-{entry['speed_max_mps']:.1f} m/s; {entry['pace']}, "
+                    f"{entry['lockstep_timeouts']} lockstep timeouts, {entry['warn_diagnostics_while_tracking']} WARN/STALE "
+                    f"diagnostics and {entry['safe_holds_while_tracking']} safe holds while tracking"
+                    + (f"; wind {entry['wind_min_mps']:.1f}-{entry['wind_max_mps']:.1f} m/s "
+                       f"({100 * entry['wind_variation']:.0f} % of its mean)" if "wind_mean_mps" in entry else ""))
+    met = sum(1 for x in targets if x["met"])
+    text.append(f"targets (issue 12, our LQG): {met} of {len(targets)} met")
+    for x in targets:
+        if not x["met"]:
+            text.append(f"  missed: {x['target']}: {x['value']:.3f} (by {x['miss']:.3f})")
     text.append("paper: STE mean < 0.03 m, std 0.10-0.15 m (trolling), < 0.30 m (wing); TSE < 1 m with 0.36 m sensor error")
     for label, values in comparison["cross_track_std_m"].items():
         text.append(f"{label}: STE std by speed " + ", ".join(
@@ -145,13 +184,14 @@ def main(argv: list[str] | None = None) -> int:
     # summary.txt holds only what the runs computed: in lockstep it is the same on a busy machine as on an
     # idle one. How long it took goes beside it.
     (out / "summary.txt").write_text("\n".join(text) + "\n")
-    timing = (f"total {summary['total_wall_s']:.0f} s wall; closed loops at " + ", ".join(
-        f"{name} {entry['real_time_factor']:.1f}x" for name, entry in (("trolling", trolling), ("wing", wing)))
-        + " real time")
+    timing = (f"total {summary['total_wall_s']:.0f} s wall, {w.processes} run(s) at a time; closed loops at "
+              + ", ".join(f"{name} {entry['real_time_factor']:.1f}x" for name, entry in runs.items())
+              + " real time (LQG), " + ", ".join(f"{name} {entry['real_time_factor']:.1f}x" for name, entry in ilos.items())
+              + " (ILOS)")
     (out / "timing.txt").write_text(timing + "\n")
     for line in [*text, timing]:
         w.say(line)
-    ok = all(isinstance(entry[k], float) for entry in (trolling, wing) for k in SCORE_KEYS)
+    ok = all(isinstance(entry[k], float) for entry in (*runs.values(), *ilos.values()) for k in SCORE_KEYS)
     return 0 if ok else 1
 
 

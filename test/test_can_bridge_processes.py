@@ -1,5 +1,5 @@
 """can_bridge and a frame generator in separate processes on a udp_multicast bus, inside the private
-network namespace (issue 4); this process reads the bridge's topics and the bus."""
+network namespace (issues 4 and 13); this process reads the bridge's topics and the bus."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import time
 import can
 import pytest
 from conftest import PARAMS
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -71,8 +71,17 @@ def test_bridge_process_decodes_a_generator_process_and_sends_commands(e2e_env, 
                         verdict, signals = receiver.check(msg.arbitration_id, bytes(msg.data))
                         assert verdict is CommandCheck.VALID  # the actuator's check: CRC-8 right, counter advanced
                         got.append(signals)
+            deadline = time.monotonic() + 5.0  # then no command: the bridge's deadline sends MODE_SAFE on its own
+            while time.monotonic() < deadline and got[-1]["mode"] != RudderCommand.MODE_SAFE:
+                executor.spin_once(timeout_sec=0.01)
+                while (msg := bus.recv(timeout=0.0)) is not None:
+                    if msg.arbitration_id == codec.frame_id("RudderCommand"):
+                        verdict, signals = receiver.check(msg.arbitration_id, bytes(msg.data))
+                        assert verdict is CommandCheck.VALID
+                        got.append(signals)
             control = [f for f in got if f["mode"] == 0]
             assert control and control[0]["rudder_rate_rad_s"] == pytest.approx(0.25, abs=1e-4)
+            assert got[-1]["mode"] == RudderCommand.MODE_SAFE and got.index(control[0]) < len(got) - 1
             assert control[0]["stamp_ms"] == stamp_ms(stamp_to_ns(command.header.stamp))
             assert all(math.isfinite(f["rudder_rate_rad_s"]) for f in got)
             diagnostics.clear()
@@ -85,6 +94,40 @@ def test_bridge_process_decodes_a_generator_process_and_sends_commands(e2e_env, 
     finally:
         if bus is not None:
             bus.shutdown()
+        probe.destroy_node()
+
+
+def test_a_bridge_whose_receive_thread_dies_reports_error_and_exits_non_zero(e2e_env, ros_context, tmp_path):
+    """The "dies anyway" case, injected (a BaseException from the 50th recv): ERROR on /diagnostics, exit 1,
+    and on the way out the safe commands (MODE_SAFE, wing feathered) on the bus."""
+    probe = Node("probe", context=ros_context)
+    errors: list[DiagnosticStatus] = []
+    probe.create_subscription(DiagnosticArray, "/diagnostics", lambda m: errors.extend(
+        s for s in m.status if s.name == "can_bridge: bus" and s.level == DiagnosticStatus.ERROR), COMMAND_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(probe)
+    codec = CanCodec()
+    bus = can.Bus(interface="udp_multicast", channel=UDP_MULTICAST_GROUP)
+    try:
+        with node_graph(tmp_path / "logs", e2e_env) as graph:
+            proc = graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [PARAMS / "can_bridge.yaml"],
+                                        {"interface": "udp_multicast", "channel": UDP_MULTICAST_GROUP,
+                                         "fault_injection": "recv:death@50"}))
+            deadline = time.monotonic() + 30.0
+            while proc.poll() is None or not errors:
+                assert time.monotonic() < deadline, "the bridge neither died nor reported"
+                executor.spin_once(timeout_sec=0.05)
+            assert proc.returncode == 1
+            assert "receive thread died: InjectedThreadDeath" in errors[-1].message
+            frames = []
+            while (msg := bus.recv(timeout=0.0)) is not None:
+                frames.append((msg.arbitration_id, bytes(msg.data)))
+            rudder = [codec.decode(i, d).signals["mode"] for i, d in frames if i == codec.frame_id("RudderCommand")]
+            wing = [codec.decode(i, d).signals["mode"] for i, d in frames if i == codec.frame_id("WingCommand")]
+            assert rudder and rudder[-1] == RudderCommand.MODE_SAFE and wing and wing[-1] == 1  # FEATHER last
+            assert "receive thread died" in graph.log_tail("can_bridge", 50)
+    finally:
+        bus.shutdown()
         probe.destroy_node()
 
 

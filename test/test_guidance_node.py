@@ -1,9 +1,11 @@
 """The line_guidance node in-process on real rclpy and DDS: SetMission, and a track error per paced fix.
 
-The probe plays the CAN bridge: it publishes fixes, velocities, rudder angles
-and headings with the stamps of a lockstep run (10 Hz GPS, 100 Hz rudder and
-heading), and waits for the node to have taken each batch before the next, so
-nothing depends on how fast the machine is.
+The probe plays the CAN bridge and the simulator's clock: it publishes fixes,
+velocities, rudder angles, headings and water speeds with the stamps of a
+lockstep run (10 Hz GPS, 100 Hz rudder, heading and water speed) and /clock
+(the node runs on sim time, as in simulation), and waits for the node to
+have taken each batch before the next, so nothing depends on how fast the
+machine is.
 """
 
 from __future__ import annotations
@@ -15,12 +17,13 @@ from geometry_msgs.msg import TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.nodes.line_guidance import LineGuidanceNode
 from atlantis_gnc.ros import COMMAND_QOS, SENSOR_STREAM_QOS, ns_to_stamp, stamp_to_ns
-from atlantis_msgs.msg import Heading, Line, RudderAngle, TrackError
+from atlantis_msgs.msg import Heading, Line, RudderAngle, TrackError, WaterSpeed
 from atlantis_msgs.srv import SetMission
 
 ORIGIN = (36.8, -121.8)
@@ -40,7 +43,7 @@ def spin_until(executor, condition, timeout_s=10.0):
 
 class Graph:
     def __init__(self, context, **overrides):
-        params = {"sample_wait_timeout_s": 1.0, **overrides}  # the wall-clock fallback never decides a test
+        params = {"sample_wait_timeout_s": 1.0, "use_sim_time": True, **overrides}  # the wall-clock fallback never decides a test
         self.node = LineGuidanceNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
         self.probe = Node("probe", context=context)
         self.errors: list[TrackError] = []
@@ -49,10 +52,12 @@ class Graph:
         self.vel_pub = self.probe.create_publisher(TwistStamped, "/atlantis/gps/velocity", SENSOR_STREAM_QOS)
         self.rud_pub = self.probe.create_publisher(RudderAngle, "/atlantis/rudder/angle", SENSOR_STREAM_QOS)
         self.hdg_pub = self.probe.create_publisher(Heading, "/atlantis/heading", SENSOR_STREAM_QOS)
+        self.water_pub = self.probe.create_publisher(WaterSpeed, "/atlantis/water_speed", SENSOR_STREAM_QOS)
+        self.clock_pub = self.probe.create_publisher(ClockMsg, "/clock", 10)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.executor.add_node(self.probe)
-        pubs = (self.fix_pub, self.vel_pub, self.rud_pub, self.hdg_pub)
+        pubs = (self.fix_pub, self.vel_pub, self.rud_pub, self.hdg_pub, self.water_pub, self.clock_pub)
         spin_until(self.executor, lambda: all(p.get_subscription_count() > 0 for p in pubs)
                    and self.node.publisher.get_subscription_count() > 0)
 
@@ -77,30 +82,47 @@ class Graph:
         msg.header.stamp = ns_to_stamp(stamp_ns)
         self.rud_pub.publish(msg)
 
-    def heading(self, stamp_ns, yaw_rad):
-        msg = Heading(yaw_rad=yaw_rad)
+    def heading(self, stamp_ns, yaw_rad, yaw_rate_rad_s=0.0):
+        msg = Heading(yaw_rad=yaw_rad, yaw_rate_rad_s=yaw_rate_rad_s)
         msg.header.stamp = ns_to_stamp(stamp_ns)
         self.hdg_pub.publish(msg)
+
+    def water_speed(self, stamp_ns, speed_mps=2.0):
+        msg = WaterSpeed(speed_mps=speed_mps)
+        msg.header.stamp = ns_to_stamp(stamp_ns)
+        self.water_pub.publish(msg)
+
+    def clock(self, stamp_ns):
+        """Sim time to `stamp_ns`, and wait until the node's clock is there."""
+        self.clock_pub.publish(ClockMsg(clock=ns_to_stamp(stamp_ns)))
+        self.spin_until(lambda: self.node.get_clock().now().nanoseconds >= stamp_ns)
 
     def taken(self, name: str, stamp_ns: int) -> bool:
         samples = self.node.sync.buffers[name].samples
         return bool(samples) and samples[-1].stamp_ns >= stamp_ns
 
-    def run(self, t_end_ms, *, rudder=lambda t_ms: 0.0001 * t_ms, heading=lambda t_ms: 0.00001 * t_ms, rudder_until_ms=None):
-        """Publish a lockstep run from T0 to T0 + t_end_ms, 100 ms at a time, each batch taken before the next."""
-        for batch in range(0, t_end_ms + 1, 100):
+    def run(self, t_end_ms, *, rudder=lambda t_ms: 0.0001 * t_ms, heading=lambda t_ms: 0.00001 * t_ms, rudder_until_ms=None,
+            t_start_ms=0, fix=lambda t_ms: {}, gps_silent=lambda t_ms: False):
+        """Publish a lockstep run from T0 + t_start_ms to T0 + t_end_ms, 100 ms at a time, each batch taken before the
+        next, then sim time to the batch's last sample. `fix(t_ms)`: keyword arguments of that fix (position, status);
+        `gps_silent(t_ms)`: no fix or velocity at all then."""
+        for batch in range(t_start_ms, t_end_ms + 1, 100):
+            first = T0 + batch * MS
+            silent = gps_silent(batch)
             for t in range(batch, min(batch + 100, t_end_ms + 1), 10):
                 ns = T0 + t * MS
-                if t % 100 == 0:
-                    self.fix(ns)
+                if t % 100 == 0 and not silent:
+                    self.fix(ns, **fix(t))
                     self.velocity(ns)
                 if rudder_until_ms is None or t <= rudder_until_ms:
                     self.rudder(ns, rudder(t))
                 self.heading(ns, heading(t))
+                self.water_speed(ns)
             last = T0 + min(batch + 90, t_end_ms) * MS
-            first = T0 + batch * MS
-            self.spin_until(lambda last=last, first=first: self.taken("heading", last) and self.taken("GPS velocity", first)
-                            and self.node.sync._last_fix_ns == first)
+            self.spin_until(lambda last=last, first=first, silent=silent: self.taken("heading", last)
+                            and self.taken("water speed", last)
+                            and (silent or (self.taken("GPS velocity", first) and self.node.sync._last_fix_ns == first)))
+            self.clock(last)
 
     def close(self):
         self.executor.shutdown()
@@ -219,14 +241,17 @@ def test_a_frozen_rudder_angle_makes_the_track_error_invalid_with_the_reason(gra
     assert graph.errors[11].invalid_reason == "rudder angle frozen: unchanged for 2.20 s"
 
 
-def test_a_fix_without_a_fix_status_gives_an_invalid_track_error(graph):
+def test_a_fix_without_a_fix_status_and_no_good_fix_before_gives_an_invalid_track_error(graph):
     graph.rudder(T0, 0.0)
     graph.heading(T0, 0.0)
+    graph.water_speed(T0)
     graph.velocity(T0)
     graph.fix(T0, status=NavSatStatus.STATUS_NO_FIX)
     graph.spin_until(lambda: graph.errors)
     (err,) = graph.errors
-    assert not err.valid and err.invalid_reason == "GPS reports no fix" and stamp_to_ns(err.header.stamp) == T0
+    assert not err.valid and stamp_to_ns(err.header.stamp) == T0
+    assert err.invalid_reason == "GPS reports no fix; no dead reckoning: no good fix yet to dead-reckon from"
+    assert err.position_source == TrackError.SOURCE_DEAD_RECKONING
 
 
 def test_without_a_mission_each_paced_fix_gives_an_invalid_track_error(ros_context):
@@ -252,3 +277,156 @@ def test_a_missing_sample_is_waited_for_only_sample_wait_timeout_s(ros_context):
         assert g.node.sync.forced == 1
     finally:
         g.close()
+
+
+# --- failsafes (issue #13): dead reckoning, deadlines, outliers, mission checks ---------------------------
+
+
+def moving_east(t_ms, **extra):
+    """The fix of a boat running east along the line at 2 m/s (as the probe's velocity and water speed), 1.5 m to port."""
+    return {"east_m": 100.0 + 2.0 * t_ms / 1000, "north_m": 1.5, **extra}
+
+
+STEADY = {"heading": lambda t_ms: 1e-7 * t_ms}  # close to east, changing (not frozen)
+
+
+def test_a_fix_without_satellites_for_5_s_gives_dead_reckoned_valid_steps_with_growing_fix_lost_s(graph):
+    no_fix = lambda t: 1000 <= t < 6000  # noqa: E731
+    graph.run(7000, fix=lambda t: moving_east(t, status=NavSatStatus.STATUS_NO_FIX if no_fix(t) else NavSatStatus.STATUS_GBAS_FIX),
+              **STEADY)
+    graph.spin_until(lambda: len(graph.errors) >= 36)
+    by_stamp = {(stamp_to_ns(e.header.stamp) - T0) // MS: e for e in graph.errors}
+    assert sorted(by_stamp) == list(range(0, 7001, 200))  # every step answered, at the fixes' stamps
+    lost = [by_stamp[t] for t in range(1000, 6000, 200) if t % 200 == 0]
+    assert all(e.valid and e.position_source == TrackError.SOURCE_DEAD_RECKONING for e in lost)
+    assert [round(e.fix_lost_s, 3) for e in lost] == [round((t - 800) / 1000, 3) for t in range(1000, 6000, 200)]
+    for t, e in zip(range(1000, 6000, 200), lost, strict=True):  # heading and water speed carry the boat on the line
+        assert e.along_track_m == pytest.approx(100.0 + 2.0 * t / 1000, abs=0.02)
+        assert e.cross_track_m == pytest.approx(1.5, abs=0.02)
+        assert e.speed_mps == pytest.approx(2.0) and e.azimuth_error_rad == pytest.approx(1e-7 * t, abs=1e-9)
+    back = by_stamp[6000]
+    assert back.valid and back.position_source == TrackError.SOURCE_GPS and back.fix_lost_s == 0.0
+    assert all(by_stamp[t].position_source == TrackError.SOURCE_GPS for t in range(0, 1000, 200))
+    assert graph.node.gate.rejected == 0
+
+
+def test_a_silent_gps_does_not_stop_the_loop_the_deadline_steps_come_at_the_expected_stamps(graph):
+    silent = lambda t: 1000 <= t < 3000  # noqa: E731
+    graph.run(4000, fix=moving_east, gps_silent=silent, **STEADY)
+    graph.spin_until(lambda: len(graph.errors) >= 21)
+    stamps = [(stamp_to_ns(e.header.stamp) - T0) // MS for e in graph.errors]
+    assert stamps == list(range(0, 4001, 200))  # the GNC rate holds through the silence, on the fixes' phase
+    for e in graph.errors:
+        t = (stamp_to_ns(e.header.stamp) - T0) // MS
+        assert e.valid
+        if silent(t):
+            assert e.position_source == TrackError.SOURCE_DEAD_RECKONING
+            assert e.fix_lost_s == pytest.approx((t - 800) / 1000, abs=1e-9)
+            assert e.along_track_m == pytest.approx(100.0 + 2.0 * t / 1000, abs=0.02)
+        else:
+            assert e.position_source == TrackError.SOURCE_GPS
+    assert graph.node.sync.missing == 10
+
+
+def test_a_fix_moved_50_m_is_rejected_counted_and_the_step_dead_reckoned(graph):
+    jump_ms = 1400
+    graph.run(2400, fix=lambda t: moving_east(t, north_m=51.5) if t == jump_ms else moving_east(t), **STEADY)
+    graph.spin_until(lambda: len(graph.errors) >= 13)
+    by_stamp = {(stamp_to_ns(e.header.stamp) - T0) // MS: e for e in graph.errors}
+    jumped = by_stamp[jump_ms]
+    assert jumped.valid and jumped.position_source == TrackError.SOURCE_DEAD_RECKONING
+    assert jumped.cross_track_m == pytest.approx(1.5, abs=0.02) and jumped.fix_lost_s == pytest.approx(0.2)
+    assert jumped.outliers_rejected == 1 and by_stamp[jump_ms - 200].outliers_rejected == 0
+    after = by_stamp[jump_ms + 200]
+    assert after.valid and after.position_source == TrackError.SOURCE_GPS and after.outliers_rejected == 1
+    assert after.cross_track_m == pytest.approx(1.5, abs=0.01)
+
+
+def test_a_persistent_offset_is_accepted_after_the_reaccept_count_of_consistent_fixes(ros_context):
+    g = Graph(ros_context, lines=[ORIGIN[0], ORIGIN[1], END[0], END[1]], outlier_reaccept_count=5)
+    try:
+        g.run(2400, fix=lambda t: moving_east(t, north_m=31.5) if t >= 1000 else moving_east(t), **STEADY)
+        g.spin_until(lambda: len(g.errors) >= 13)
+        by_stamp = {(stamp_to_ns(e.header.stamp) - T0) // MS: e for e in g.errors}
+        # every 10 Hz fix goes through the gate: those at 1.0-1.3 s are refused, the fifth (1.4 s) is accepted
+        refused = [by_stamp[t] for t in (1000, 1200)]
+        assert all(e.position_source == TrackError.SOURCE_DEAD_RECKONING and e.cross_track_m == pytest.approx(1.5, abs=0.02)
+                   for e in refused)
+        for t in range(1400, 2401, 200):
+            assert by_stamp[t].position_source == TrackError.SOURCE_GPS
+            assert by_stamp[t].cross_track_m == pytest.approx(31.5, abs=0.01) and by_stamp[t].outliers_rejected == 4
+        assert g.node.gate.reaccepted == 1
+    finally:
+        g.close()
+
+
+def call(g, client, request):
+    future = client.call_async(request)
+    g.spin_until(future.done, timeout_s=60.0)
+    return future.result()
+
+
+def test_set_mission_refuses_a_line_longer_than_the_tangent_plane_serves_and_bad_coordinates(ros_context):
+    g = Graph(ros_context)
+    try:
+        client = g.probe.create_client(SetMission, "/atlantis/set_mission")
+        g.spin_until(client.service_is_ready)
+        far = PLANE.to_geodetic(20_000.0, 0.0)
+        long = call(g, client, SetMission.Request(lines=[Line(id=1, start_latitude_deg=ORIGIN[0], start_longitude_deg=ORIGIN[1],
+                                                              end_latitude_deg=far[0], end_longitude_deg=far[1])]))
+        assert not long.accepted and "line 1 is 20.0 km long; the longest accepted is 10 km" in long.message
+        bad = call(g, client, SetMission.Request(lines=[Line(id=2, start_latitude_deg=ORIGIN[0], start_longitude_deg=ORIGIN[1],
+                                                             end_latitude_deg=float("nan"), end_longitude_deg=ORIGIN[1])]))
+        assert not bad.accepted and "coordinates must be finite" in bad.message
+        assert g.node.mission is None and g.node.missions.slot is None
+    finally:
+        g.close()
+
+
+def test_a_100000_line_mission_is_refused_by_its_count_while_the_steps_go_on(ros_context):
+    g = Graph(ros_context, lines=[ORIGIN[0], ORIGIN[1], END[0], END[1]])
+    try:
+        client = g.probe.create_client(SetMission, "/atlantis/set_mission")
+        g.spin_until(client.service_is_ready)
+        line = Line(id=1, start_latitude_deg=ORIGIN[0], start_longitude_deg=ORIGIN[1], end_latitude_deg=END[0], end_longitude_deg=END[1])
+        future = client.call_async(SetMission.Request(lines=[line] * 100_000))
+        g.run(2000, fix=moving_east, **STEADY)  # the GNC steps while the request is on its way and checked
+        g.spin_until(future.done, timeout_s=120.0)
+        answer = future.result()
+        assert not answer.accepted and "at most 1000 lines; found 100000" in answer.message
+        g.spin_until(lambda: len(g.errors) >= 11)
+        assert [(stamp_to_ns(e.header.stamp) - T0) // MS for e in g.errors] == list(range(0, 2001, 200))
+        assert all(e.valid and e.line_id == 1 for e in g.errors)
+    finally:
+        g.close()
+
+
+def test_a_mission_accepted_mid_run_is_swapped_in_at_the_next_step(graph):
+    graph.run(400, fix=moving_east, **STEADY)
+    graph.spin_until(lambda: len(graph.errors) >= 3)
+    client = graph.probe.create_client(SetMission, "/atlantis/set_mission")
+    graph.spin_until(client.service_is_ready)
+    west = PLANE.to_geodetic(-500.0, 0.0)
+    answer = call(graph, client, SetMission.Request(lines=[Line(id=9, start_latitude_deg=ORIGIN[0], start_longitude_deg=ORIGIN[1],
+                                                                end_latitude_deg=west[0], end_longitude_deg=west[1])]))
+    assert answer.accepted and "active from the next GNC step" in answer.message
+    graph.run(800, t_start_ms=600, fix=moving_east, **STEADY)
+    graph.spin_until(lambda: len(graph.errors) >= 5)
+    assert [e.line_id for e in graph.errors[:5]] == [1, 1, 1, 9, 9]
+    assert graph.errors[3].cross_track_m == pytest.approx(-1.5, abs=0.01)  # the westbound line has the boat to starboard
+
+
+def test_an_outlier_between_two_paced_fixes_is_counted_and_changes_no_step(graph):
+    graph.run(2000, fix=lambda t: moving_east(t, north_m=51.5) if t == 1300 else moving_east(t), **STEADY)
+    graph.spin_until(lambda: len(graph.errors) >= 11)
+    assert all(e.valid and e.position_source == TrackError.SOURCE_GPS for e in graph.errors)
+    assert [e.outliers_rejected for e in graph.errors] == [0] * 7 + [1] * 4  # counted from the step at 1.4 s on
+    assert graph.node.gate.rejected == 1
+
+
+def test_a_start_mission_beyond_the_limits_is_refused_with_a_clear_error(ros_context):
+    far = PLANE.to_geodetic(12_000.0, 0.0)
+    with pytest.raises(ValueError, match=r"parameter lines: line 1 is 12.0 km long; the longest accepted is 10 km"):
+        LineGuidanceNode(context=ros_context, parameter_overrides=[Parameter("lines", value=[ORIGIN[0], ORIGIN[1], far[0], far[1]])])
+    with pytest.raises(ValueError, match=r"parameter lines needs 4 numbers per line .* found 3"):
+        LineGuidanceNode(context=ros_context, parameter_overrides=[Parameter("lines", value=[ORIGIN[0], ORIGIN[1], far[0]])])

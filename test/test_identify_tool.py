@@ -30,8 +30,15 @@ RudderCommand = STORE.types["atlantis_msgs/msg/RudderCommand"]
 Header = STORE.types["std_msgs/msg/Header"]
 Time = STORE.types["builtin_interfaces/msg/Time"]
 LINE = GeoLine(1, 36.8, -121.8, 36.8, -121.79)
-# fields added to TrackError after these tests were written get neutral values
-EXTRA_TRACK_FIELDS = {"invalid_reason": ""} if "invalid_reason" in getattr(TrackError, "__dataclass_fields__", {}) else {}
+# fields added to TrackError after these tests were written get neutral values ("" or 0: a GPS fix, none lost)
+_WRITTEN = {"header", "line_id", "valid", "phase", "turn_direction", "cross_track_m", "azimuth_error_rad", "along_track_m",
+            "line_length_m", "speed_mps", "rudder_angle_rad", "normalization", "normalization_speed_mps",
+            "cross_track_normalized", "azimuth_error_normalized"}
+EXTRA_TRACK_FIELDS = {
+    name: "" if f.type in ("str", str) else 0.0 if f.type in ("float", float) else 0
+    for name, f in TrackError.__dataclass_fields__.items()
+    if name not in _WRITTEN and name != "__msgtype__" and not name.isupper()
+}
 
 
 def pilot_pass(speed_mps: float, seed: int, seconds: float):
@@ -204,15 +211,99 @@ def test_bag_without_metadata_is_refused(bag, tmp_path, capsys):
     broken = tmp_path / "killed"
     shutil.copytree(bag, broken)
     (broken / "metadata.yaml").unlink()
-    fails([broken], tmp_path, capsys, "cannot read the bag")
+    fails([broken], tmp_path, capsys, "no metadata.yaml, so not a closed rosbag2 bag")
 
 
-def test_corrupt_storage_file_is_refused(bag, tmp_path, capsys):
+@pytest.mark.parametrize(("text", "message"), [
+    ("rosbag2_bagfile_information: {version: [9\n", "metadata.yaml is not valid YAML: while parsing a flow"),
+    ("- 1\n- 2\n", "metadata.yaml must be a mapping with rosbag2_bagfile_information; found list"),
+    ("", "metadata.yaml must be a mapping with rosbag2_bagfile_information; found NoneType"),
+    ("rosbag2_bagfile_information: {version: 9}\n", "cannot read the bag, damaged or truncated (ReaderError: "),
+])
+def test_bad_metadata_is_refused(bag, tmp_path, capsys, text, message):
+    broken = tmp_path / "bad_metadata"
+    shutil.copytree(bag, broken)
+    (broken / "metadata.yaml").write_text(text)
+    fails([broken], tmp_path, capsys, message)
+
+
+def test_a_file_where_the_bag_should_be_is_refused(tmp_path, capsys):
+    (tmp_path / "bag.mcap").write_bytes(b"\x89MCAP0\r\n")
+    fails([tmp_path / "bag.mcap"], tmp_path, capsys, "a rosbag2 bag is a directory with metadata.yaml; found a file")
+
+
+def test_truncated_mcap_is_refused(bag, tmp_path, capsys):
     broken = tmp_path / "corrupt"
     shutil.copytree(bag, broken)
     storage = next(broken.glob("*.mcap"))
     storage.write_bytes(storage.read_bytes()[:2000])
-    fails([broken], tmp_path, capsys, "cannot read the bag")
+    fails([broken], tmp_path, capsys, "cannot read the bag, damaged or truncated (ReaderError: ")
+
+
+@pytest.fixture(scope="module")
+def short_bags(tmp_path_factory):
+    """One 20 s pass (too short to identify: a bag that reads fails with 'no identification pass'), per storage."""
+    run = [pilot_pass(2.0, 1, 20.0)]
+    out = tmp_path_factory.mktemp("short")
+    for storage in (StoragePlugin.MCAP, StoragePlugin.SQLITE3):
+        write_bag(out / storage.name.lower(), run, storage=storage)
+    return out
+
+
+def _flipped(source: Path, target: Path, offset: int, mask: int = 0xFF) -> Path:
+    shutil.copytree(source, target)
+    storage = next(p for p in target.iterdir() if p.name != "metadata.yaml")
+    data = bytearray(storage.read_bytes())
+    data[offset] ^= mask
+    storage.write_bytes(bytes(data))
+    return target
+
+
+def test_a_sqlite3_bag_with_one_flipped_byte_is_refused_cleanly(short_bags, tmp_path, capsys):
+    """Issue 13: `identify` on a sqlite3 bag with one flipped byte ended in an apsw.CorruptError traceback.
+
+    Flipping byte 8 of each database page in turn: every bag is refused with exit 2 and one error line,
+    and the flips that corrupt a b-tree page name the corruption.
+    """
+    source = short_bags / "sqlite3"
+    size = next(source.glob("*.db3")).stat().st_size
+    corrupt = 0
+    for page in range(1, size // 4096):
+        broken = _flipped(source, tmp_path / f"flip{page}", page * 4096 + 8)
+        model_file = tmp_path / "model.yaml"
+        assert identify.main([str(broken), "-o", str(model_file), "--no-plots"]) == 2
+        err = capsys.readouterr().err
+        errors = [line for line in err.splitlines() if "error:" in line]
+        assert len(errors) == 1 and errors[0].startswith("atlantis-identify: error: ") and "Traceback" not in err, err
+        corrupt += "CorruptError: database disk image is malformed" in errors[0]
+        assert not model_file.exists()
+    assert corrupt >= 1
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_random_damage_never_escapes_as_anything_but_a_bag_error(short_bags, tmp_path, storage):
+    """Seeded single-bit flips and truncations anywhere in the storage file: the bag reads, or BagError."""
+    import random
+
+    source = short_bags / storage
+    data = next(p for p in source.iterdir() if p.name != "metadata.yaml").read_bytes()
+    rng = random.Random(7)
+    outcomes = {"read": 0, "refused": 0}
+    for trial in range(60):
+        broken = tmp_path / f"t{trial}"
+        if trial % 6 == 0:
+            shutil.copytree(source, broken)
+            storage_file = next(p for p in broken.iterdir() if p.name != "metadata.yaml")
+            storage_file.write_bytes(data[:rng.randrange(len(data))])
+        else:
+            _flipped(source, broken, rng.randrange(len(data)), 1 << rng.randrange(8))
+        try:
+            read_passes([broken], PassOptions(min_pass_s=1.0))
+            outcomes["read"] += 1
+        except BagError as exc:
+            assert "\n" not in str(exc) and str(broken) in str(exc)
+            outcomes["refused"] += 1
+    assert outcomes["refused"] >= 10  # the truncations at least
 
 
 def test_a_topic_without_messages_is_named(passes, tmp_path):
@@ -237,6 +328,16 @@ def test_missing_topics_are_named(passes, tmp_path, capsys):
     path2 = tmp_path / "only_commands"
     write_bag(path2, passes[:1], topics=("command",))
     fails([path2], tmp_path, capsys, "missing topics ['/atlantis/track_error']")
+
+
+@pytest.mark.parametrize(("option", "value"), [("--speed-floor-mps", "-1"), ("--speed-floor-mps", "nan"),
+                                               ("-p", "0"), ("--order", "x"), ("--holdout-every", "0")])
+def test_bad_options_are_one_usage_error(bag, tmp_path, capsys, option, value):
+    with pytest.raises(SystemExit) as info:
+        identify.main([str(bag), "-o", str(tmp_path / "m.yaml"), option, value])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert f"atlantis-identify: error: argument {option}" in err and "Traceback" not in err
 
 
 def test_too_little_data(tmp_path, capsys):

@@ -96,7 +96,7 @@ def test_plant_sim_sends_each_module_at_its_dbc_cycle_time_and_publishes_clock(s
     assert truths and truths[-1].water_speed_mps == pytest.approx(2.0, abs=0.05)
 
 
-def test_plant_sim_rudder_follows_command_frames_and_holds_without_them(sim):
+def test_plant_sim_rudder_follows_command_frames_and_centres_without_them(sim):
     node, bus, _, executor = sim
     gnc = Commander(bus)
     start = node.plant.state.time_s
@@ -107,8 +107,9 @@ def test_plant_sim_rudder_follows_command_frames_and_holds_without_them(sim):
     assert moved > 0.03
     assert node.receiver.refused_checksum == 0 and node.receiver.refused_repeated == 0
     spin_until(executor, lambda: node.plant.state.time_s > start + 1.5)
-    assert node.plant.state.rudder_rate_rad_s == 0.0  # no command for longer than its timeout: hold
-    assert node.actuator.timeouts == 1
+    # no command for longer than its timeout: the actuator centres the rudder on its own, at a bounded rate
+    assert 0.0 < node.plant.state.rudder_angle_rad < moved and node.plant.state.rudder_rate_rad_s < 0.0
+    assert node.actuator.timed_out and node.actuator.timeouts == 1
     frame_id = CODEC.frame_id("RudderCommand")
     bus.send(can.Message(arbitration_id=frame_id, data=bytes([0xFF, 0x7F, 9, 0]), is_extended_id=False))  # old 4-byte frame
     _, good = rudder_command_frame(CODEC, rudder_rate_rad_s=0.2, mode=0, counter=gnc.counter + 1, measurement_stamp_ns=0)
@@ -117,7 +118,8 @@ def test_plant_sim_rudder_follows_command_frames_and_holds_without_them(sim):
     spin_until(executor, lambda: node.receiver.refused_undecodable == 1 and node.receiver.refused_checksum == 1
                and node.receiver.refused_repeated == 1)
     executor.spin_once(timeout_sec=0.01)
-    assert node.plant.state.rudder_rate_rad_s == 0.0  # none of them acted
+    assert node.plant.state.rudder_rate_rad_s <= 0.0 and node.actuator.timed_out  # none acted: still centring
+    assert node.actuator.refused == 3
 
 
 def test_in_lockstep_the_plant_waits_for_the_command_that_answers_each_paced_fix(ros_context):

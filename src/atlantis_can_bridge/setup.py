@@ -10,6 +10,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        # the nodes' parameter files, for `ros2 run ... --params-file $(ros2 pkg prefix atlantis_can_bridge)/share/atlantis_can_bridge/params/...`
+        (f"share/{PACKAGE}/params", ["../../params/can_bridge.yaml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

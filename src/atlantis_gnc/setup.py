@@ -9,6 +9,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        # the nodes' parameter files, for `ros2 run ... --params-file $(ros2 pkg prefix atlantis_gnc)/share/atlantis_gnc/params/...`
+        (f"share/{PACKAGE}/params", ["../../params/line_guidance.yaml", "../../params/lqg_controller.yaml", "../../params/recorder.yaml", "../../params/ilos_controller.yaml", "../../params/standard_views.yaml", "../../params/foxglove_bridge.yaml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -30,6 +32,7 @@ setup(
             "foxglove_bridge = atlantis_gnc.nodes.foxglove_bridge:main",
             "replay = atlantis_gnc.tools.replay:main",
             "atlantis-replay = atlantis_gnc.tools.replay:main",
+            "atlantis-reindex = atlantis_gnc.tools.reindex:main",
         ],
     },
 )

@@ -9,6 +9,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        # the nodes' parameter files, for `ros2 run ... --params-file $(ros2 pkg prefix atlantis_sim)/share/atlantis_sim/params/...`
+        (f"share/{PACKAGE}/params", ["../../params/plant_sim.yaml", "../../params/identification_pilot.yaml", "../../params/sim.yaml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

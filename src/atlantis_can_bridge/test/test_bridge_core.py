@@ -1,4 +1,4 @@
-"""The bridge's pure core: the rudder command gate, module health, reconnect back-off."""
+"""The bridge's pure core: the rudder command gate, module health, bus configuration and error frames."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import math
 import can
 import pytest
 
-from atlantis_can_bridge.core.bus import CAN_ERR_BUSOFF, BusConfig, ReconnectBackoff, is_bus_off
+from atlantis_can_bridge.core.bus import CAN_ERR_BUSOFF, CAN_ERR_RESTARTED, BusConfig, is_bus_off, is_restarted
+from atlantis_can_bridge.core.centring import CentringRate
 from atlantis_can_bridge.core.command_gate import CommandMode, RudderCommandGate
 from atlantis_can_bridge.core.errors import BusConfigurationError
 from atlantis_can_bridge.core.monitor import Level, ModuleMonitor
@@ -30,15 +31,29 @@ def test_gate_passes_clamps_and_refuses():
     assert dict(g.rejected) == {"non_finite": 1, "unknown_mode": 1, "stale": 1, "from_the_future": 1}
 
 
-def test_gate_times_out_to_the_safe_hold():
+def test_gate_times_out_to_the_safe_command_at_the_centring_rate():
     g = gate()
     assert g.expired(0.0)
-    assert g.safe(0.0).reason == "no valid command yet"
+    first = g.safe(0.0)
+    assert first.reason.startswith("no valid command yet") and first.rudder_rate_rad_s == 0.0 and first.own
     g.command(0.2, 0, stamp_s=1.0, now_s=1.0)
     assert not g.expired(1.4)
     assert g.expired(1.6)
-    safe = g.safe(1.6)
-    assert safe.safe and safe.rudder_rate_rad_s == 0.0 and safe.mode is CommandMode.HOLD and "0.60 s" in safe.reason
+    safe = g.safe(1.6, CentringRate(-0.05, 0.05, "centring from +0.0500 rad"))
+    assert safe.safe and safe.own and safe.mode is CommandMode.SAFE and safe.rudder_rate_rad_s == -0.05
+    assert "0.60 s" in safe.reason and "centring from +0.0500 rad" in safe.reason
+    assert g.safe_sent == 2
+
+
+def test_a_commanded_safe_ignores_its_rate_and_is_a_valid_command():
+    g = gate()
+    d = g.command(math.nan, 3, stamp_s=1.0, now_s=1.0, centring=CentringRate(0.1, -0.1, "centring from -0.1000 rad"))
+    assert d is not None and d.mode is CommandMode.SAFE and d.safe and not d.own and d.rudder_rate_rad_s == 0.1
+    assert g.last_valid_s == 1.0 and g.commanded_safe == 1 and g.safe_sent == 0 and not g.rejected
+    assert g.command(0.3, 3, stamp_s=1.0, now_s=1.1).rudder_rate_rad_s == 0.0  # no centring rate given: rate 0
+    assert g.command(0.3, 3, stamp_s=0.0, now_s=1.1) is None and g.rejected["stale"] == 1  # stale is stale
+    big = g.command(0.0, 3, stamp_s=1.0, now_s=1.1, centring=CentringRate(-2.0, 1.0, "x"))
+    assert big.rudder_rate_rad_s == -0.4364 and big.clamped  # never beyond the actuator's limit
 
 
 def test_gate_refuses_bad_limits():
@@ -66,14 +81,6 @@ def test_module_health_rate_staleness_frozen_heartbeat_and_errors():
     assert h.errors == {"heartbeat_counter_jump": 1, "wrong_dlc": 1}
 
 
-def test_backoff_doubles_to_its_maximum_and_resets():
-    b = ReconnectBackoff(initial_s=0.1, max_s=0.5)
-    assert [b.failed(0.0) for _ in range(5)] == [0.1, 0.2, 0.4, 0.5, 0.5]
-    assert not b.due(0.4) and b.due(0.5)
-    b.succeeded()
-    assert b.due(0.0) and b.failed(0.0) == 0.1
-
-
 def test_bus_config_and_bus_off_frames():
     with pytest.raises(BusConfigurationError, match="not a python-can interface"):
         BusConfig("nosuchcan", "can0")
@@ -82,3 +89,5 @@ def test_bus_config_and_bus_off_frames():
     assert is_bus_off(can.Message(arbitration_id=CAN_ERR_BUSOFF, is_error_frame=True))
     assert not is_bus_off(can.Message(arbitration_id=0x04, is_error_frame=True))
     assert not is_bus_off(can.Message(arbitration_id=CAN_ERR_BUSOFF))
+    assert is_restarted(can.Message(arbitration_id=CAN_ERR_RESTARTED, is_error_frame=True))
+    assert not is_restarted(can.Message(arbitration_id=CAN_ERR_BUSOFF, is_error_frame=True))

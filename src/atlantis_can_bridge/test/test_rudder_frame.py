@@ -97,7 +97,7 @@ def test_rudder_command_frame_carries_rate_mode_counter_stamp_and_its_checksum(c
 @pytest.mark.parametrize("kw, match", [
     ({"rudder_rate_rad_s": 1.0}, "RudderCommand: cannot encode"),
     ({"rudder_rate_rad_s": math.nan}, "RudderCommand.rudder_rate_rad_s must be finite; found nan"),
-    ({"mode": 3}, "RudderCommand: cannot encode"),
+    ({"mode": 4}, "RudderCommand: cannot encode"),  # modes 0-3 (3: MODE_SAFE)
 ])
 def test_rudder_command_frame_refuses_bad_values(codec, kw, match):
     with pytest.raises(FrameEncodeError, match=match):

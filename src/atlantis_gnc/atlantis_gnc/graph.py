@@ -5,14 +5,24 @@ what `ros2 run` would start) in its own process group, with its parameter
 file from params/, its output in a log file. Stopping sends SIGINT to each
 group (the nodes send their safe commands), then SIGKILL to what is left.
 Used by the demo, the boat's start script and the end-to-end tests.
+
+Supervision: each node has a restart policy (`atlantis_gnc.core.supervision`;
+by default the graph's, which is NEVER unless given). :meth:`NodeGraph.supervise`,
+called often by the script that runs the graph, restarts a node that died after
+its back-off delay, logs each death and restart (exit code or signal, the
+restart count) to `graph.log` in the log directory and to stderr, and raises
+GraphError when a required node's policy gives up. A restarted node appends
+to its log file.
 """
 
 from __future__ import annotations
 
 import contextlib
+import enum
 import os
 import signal
 import subprocess
+import sys
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -21,7 +31,10 @@ from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
-__all__ = ["NodeSpec", "NodeGraph", "node_graph", "executable_path", "GraphError"]
+from atlantis_gnc.core.supervision import NEVER, RestartPolicy, RestartTracker, describe_exit
+
+__all__ = ["NodeSpec", "NodeGraph", "node_graph", "executable_path", "GraphError", "GraphEvent", "EventKind",
+           "RestartPolicy", "NEVER"]
 
 
 class GraphError(RuntimeError):
@@ -41,6 +54,24 @@ class NodeSpec:
     @property
     def label(self) -> str:
         return self.name or self.executable
+
+
+class EventKind(str, enum.Enum):
+    DIED = "died"
+    RESTARTED = "restarted"
+    GAVE_UP = "gave_up"
+
+
+@dataclass(frozen=True)
+class GraphEvent:
+    """A death, restart or give-up of one node, at `time_s` (time.monotonic(), s)."""
+
+    time_s: float
+    label: str
+    kind: EventKind
+    exit_code: int | None
+    restarts: int
+    message: str
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -67,30 +98,102 @@ def _ros_value(value: object) -> str:
 
 
 class NodeGraph:
-    """Running node processes; use :func:`node_graph` to get one that always cleans up."""
+    """Running node processes; use :func:`node_graph` to get one that always cleans up.
 
-    def __init__(self, log_dir: Path, env: Mapping[str, str]) -> None:
+    `policy` is the restart policy of a node started without its own (default NEVER: a death is an error).
+    """
+
+    def __init__(self, log_dir: Path, env: Mapping[str, str], policy: RestartPolicy = NEVER) -> None:
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = dict(env)
+        self.policy = policy
         self.processes: dict[str, subprocess.Popen[bytes]] = {}
+        self.specs: dict[str, NodeSpec] = {}
+        self.trackers: dict[str, RestartTracker] = {}
+        self.events: list[GraphEvent] = []
+        self.pending: dict[str, float] = {}  # label -> when (monotonic s) its restart is due
+        self.abandoned: set[str] = set()  # optional nodes whose policy gave up: left dead
 
-    def start(self, spec: NodeSpec) -> subprocess.Popen[bytes]:
+    def start(self, spec: NodeSpec, policy: RestartPolicy | None = None) -> subprocess.Popen[bytes]:
+        """Start `spec`'s process, supervised by `policy` (default: the graph's)."""
+        self.specs[spec.label] = spec
+        self.trackers[spec.label] = RestartTracker(policy or self.policy)
+        return self._launch(spec, append=False)
+
+    def _launch(self, spec: NodeSpec, *, append: bool) -> subprocess.Popen[bytes]:
         cmd = [str(executable_path(spec.package, spec.executable)), "--ros-args"]
         for params_file in spec.params_files:
             cmd += ["--params-file", str(params_file)]
         for key, value in spec.parameters.items():
             cmd += ["-p", f"{key}:={_ros_value(value)}"]
-        log = open(self.log_dir / f"{spec.label}.log", "wb")  # noqa: SIM115  (closed with the process)
+        log = open(self.log_dir / f"{spec.label}.log", "ab" if append else "wb")  # noqa: SIM115  (closed with the process)
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
         log.close()
         self.processes[spec.label] = proc
         return proc
 
+    @property
+    def restart_counts(self) -> dict[str, int]:
+        """Restarts per node so far (every node started, 0 for those never restarted)."""
+        return {label: tracker.restarts_total for label, tracker in self.trackers.items()}
+
+    def kill(self, label: str, sig: int = signal.SIGKILL) -> int:
+        """Send `sig` to node `label`'s process group (a fault for tests and benchmarks); returns its pid."""
+        proc = self.processes[label]
+        _signal_group(proc, sig)
+        return proc.pid
+
+    def supervise(self, now_s: float | None = None) -> list[GraphEvent]:
+        """Restart the nodes that died (after their back-off), per their policies; return what happened.
+
+        Raises GraphError, with the end of the node's log, when a required node's policy gives up.
+        """
+        now = time.monotonic() if now_s is None else now_s
+        happened: list[GraphEvent] = []
+        for label, proc in list(self.processes.items()):
+            if label in self.abandoned:
+                continue
+            tracker = self.trackers[label]
+            if label not in self.pending and proc.poll() is not None:
+                code = int(proc.returncode)
+                decision = tracker.on_death(now, code)
+                if not decision.restart:
+                    event = self._record(GraphEvent(
+                        now, label, EventKind.GAVE_UP, code, tracker.restarts_total,
+                        f"{label} (pid {proc.pid}) died with {describe_exit(code)}; not restarted: {decision.reason} "
+                        f"({tracker.restarts_total} restarts so far)"))
+                    happened.append(event)
+                    if tracker.policy.required:
+                        raise GraphError(f"{event.message}\n{self.log_tail(label)}")
+                    self.abandoned.add(label)
+                    continue
+                happened.append(self._record(GraphEvent(
+                    now, label, EventKind.DIED, code, decision.restarts_total,
+                    f"{label} (pid {proc.pid}) died with {describe_exit(code)}; restart {decision.restarts_total} in "
+                    f"{decision.delay_s:.2f} s ({decision.deaths_in_window} deaths within {tracker.policy.window_s:g} s)")))
+                self.pending[label] = now + decision.delay_s
+            if label in self.pending and now >= self.pending[label]:
+                del self.pending[label]
+                _signal_group(proc, signal.SIGKILL)  # anything the dead node left in its group
+                new = self._launch(self.specs[label], append=True)
+                happened.append(self._record(GraphEvent(
+                    now, label, EventKind.RESTARTED, None, tracker.restarts_total,
+                    f"{label} restarted (restart {tracker.restarts_total}, pid {new.pid})")))
+        return happened
+
+    def _record(self, event: GraphEvent) -> GraphEvent:
+        self.events.append(event)
+        stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        with open(self.log_dir / "graph.log", "a") as log:
+            log.write(f"{stamp} {event.kind.value} {event.message}\n")
+        print(f"[graph] {event.message}", file=sys.stderr, flush=True)
+        return event
+
     def check_alive(self) -> None:
-        """Raise GraphError naming a node that exited, with the end of its log."""
+        """Raise GraphError naming a node that exited, with the end of its log (no restart: see supervise)."""
         for label, proc in self.processes.items():
-            if proc.poll() is not None:
+            if label not in self.abandoned and proc.poll() is not None:
                 raise GraphError(f"node {label} exited with {proc.returncode}:\n{self.log_tail(label)}")
 
     def log_tail(self, label: str, lines: int = 20) -> str:
@@ -99,7 +202,8 @@ class NodeGraph:
         return "\n".join(text.splitlines()[-lines:])
 
     def stop(self, timeout_s: float = 5.0) -> dict[str, int]:
-        """SIGINT every process group, wait, SIGKILL the rest; return the exit codes."""
+        """SIGINT every process group, wait, SIGKILL the rest; return the exit codes (no restart from here on)."""
+        self.pending.clear()
         for proc in self.processes.values():
             if proc.poll() is None:
                 _signal_group(proc, signal.SIGINT)
@@ -123,9 +227,9 @@ def _signal_group(proc: subprocess.Popen[bytes], sig: int) -> None:
 
 
 @contextmanager
-def node_graph(log_dir: Path, env: Mapping[str, str] | None = None) -> Iterator[NodeGraph]:
-    """A NodeGraph whose processes are stopped on exit, on error too."""
-    graph = NodeGraph(log_dir, os.environ if env is None else env)
+def node_graph(log_dir: Path, env: Mapping[str, str] | None = None, policy: RestartPolicy = NEVER) -> Iterator[NodeGraph]:
+    """A NodeGraph (restart `policy` for nodes started without their own) stopped on exit, on error too."""
+    graph = NodeGraph(log_dir, os.environ if env is None else env, policy)
     try:
         yield graph
     finally:

@@ -236,7 +236,6 @@ def test_duplicate_and_out_of_order_stamps_get_no_command_and_change_nothing(des
 
 
 @pytest.mark.parametrize("error, now_ns, reason", [
-    (track_error(0, phase=Phase.DONE), 0, "mission done or none given"),
     (track_error(0, valid=False, invalid_reason="rudder angle stale: 0.100 s old at the fix (limit 0.05 s)"), 0,
      "track error invalid: rudder angle stale: 0.100 s old at the fix (limit 0.05 s)"),
     (track_error(0, valid=False), 0, "track error invalid: no fix, stale or non-finite sensors"),
@@ -244,7 +243,7 @@ def test_duplicate_and_out_of_order_stamps_get_no_command_and_change_nothing(des
     (track_error(0, delta=math.inf), 0, "track error has non-finite values"),
     (track_error(0, yn=0.1), 2_000_000_000, "track error stale by 2.00 s"),
     (track_error(0, yn=0.1, normalization=2), 0, "track error normalization 2, the controller's model expects 1"),
-], ids=["done", "invalid-with-reason", "invalid", "nan", "inf", "stale", "normalization"])
+], ids=["invalid-with-reason", "invalid", "nan", "inf", "stale", "normalization"])
 def test_bad_track_errors_give_the_hold_with_the_reason(design, error, now_ns, reason):
     loop = ControlLoop(design)
     d = loop.step(error, now_ns)
@@ -284,9 +283,9 @@ def test_holds_count_as_periods_without_a_measurement_towards_the_reset(design):
     d = loop.step(track_error(t + 4 * PERIOD_NS, yn=0.01), t + 4 * PERIOD_NS)
     assert d.status is LoopStatus.ACTIVE  # three holds: still predicted
     t += 4 * PERIOD_NS
-    for k in range(1, 5):
-        loop.step(track_error(t + k * PERIOD_NS, valid=False), t + k * PERIOD_NS)
-    assert loop.last_reset_reason == "no measurement for 4 periods"
+    kinds = [loop.step(track_error(t + k * PERIOD_NS, valid=False), t + k * PERIOD_NS).kind for k in range(1, 5)]
+    assert kinds == [CommandKind.HOLD] * 3 + [CommandKind.SAFE]  # past the short gap: the rudder centred
+    assert loop.last_reset_reason == "safe command: centre_rudder"
     d = loop.step(track_error(t + 5 * PERIOD_NS, yn=0.01), t + 5 * PERIOD_NS)
     assert d.status is LoopStatus.RESET
     fresh = LqgController(design)
@@ -301,7 +300,7 @@ def test_a_hold_then_a_gap_is_predicted_with_zero(design):
     for e in errors:
         by_hand.step(y_of(e))
     t = errors[-1].stamp_ns
-    loop.step(track_error(t + PERIOD_NS, phase=Phase.DONE), t + PERIOD_NS)
+    loop.step(track_error(t + PERIOD_NS, valid=False), t + PERIOD_NS)
     d = loop.step(track_error(t + 3 * PERIOD_NS, yn=0.01), t + 3 * PERIOD_NS)
     for _ in range(2):  # the hold's own period, then the missing one: both at 0
         by_hand.predict(0.0)

@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 import yaml
@@ -116,3 +118,122 @@ def test_write_is_atomic(tmp_path):
     path = save_model(tmp_path / "m.yaml", boat_model(damping=0.05))
     assert [p.name for p in tmp_path.iterdir()] == ["m.yaml"]
     assert load_model(path).n_states == 4
+
+
+# ---------------------------------------------------------------- checked completely (issue 13 item 6)
+import math  # noqa: E402
+import time  # noqa: E402
+
+from atlantis_gnc.core.contract import GNC_PERIOD_S  # noqa: E402
+from atlantis_gnc.core.errors import (  # noqa: E402
+    FileTooLargeError,
+    SampleTimeError,
+    SpeedFloorError,
+)
+from atlantis_gnc.core.files import MAX_FILE_BYTES, MAX_MATRIX_DIMENSION  # noqa: E402
+from atlantis_gnc.core.statespace import StateSpaceModel  # noqa: E402
+
+
+@pytest.mark.parametrize("dt_s", [1e-6, 1000.0, 0.0, 0.1, 0.2 + 2e-6, float("nan"), float("inf"), -0.2])
+def test_a_sample_time_other_than_the_gnc_period_is_refused(tmp_path, dt_s):
+    doc = _good(tmp_path)
+    doc["model"]["dt_s"] = dt_s
+    with pytest.raises(SampleTimeError, match=r"dt_s must (be the GNC period 0.2 s|be a finite number)"):
+        load_model(_write(tmp_path, doc))
+
+
+@pytest.mark.parametrize("dt_s", ["fast", True, None, [0.2]])
+def test_a_sample_time_that_is_not_a_number_is_refused(tmp_path, dt_s):
+    doc = _good(tmp_path)
+    doc["model"]["dt_s"] = dt_s
+    with pytest.raises(SampleTimeError, match=f"dt_s must be a number; found {re.escape(repr(dt_s))}"):
+        load_model(_write(tmp_path, doc))
+
+
+def test_the_gnc_period_within_its_tolerance_is_accepted(tmp_path):
+    doc = _good(tmp_path)
+    doc["model"]["dt_s"] = GNC_PERIOD_S + 5e-7
+    assert load_model(_write(tmp_path, doc)).dt_s == GNC_PERIOD_S  # the period itself
+    doc["model"]["dt_s"] = 1.0  # a model of another rate loads only when asked for it
+    assert load_model(_write(tmp_path, doc), period_s=None).dt_s == 1.0
+
+
+@pytest.mark.parametrize("floor", [float("nan"), -1.0, 0.0, float("inf"), "x", True])
+def test_a_bad_speed_floor_is_refused(tmp_path, floor):
+    doc = _good(tmp_path)
+    doc["model"]["speed_floor_mps"] = floor
+    with pytest.raises(SpeedFloorError, match="speed_floor_mps must be a (finite positive number|number)"):
+        load_model(_write(tmp_path, doc))
+    with pytest.raises(ValueError, match="speed_floor_mps must be a finite positive speed"):
+        boat_model(damping=0.05).replace(speed_floor_mps=floor)
+
+
+def test_a_file_over_the_size_limit_is_refused_before_parsing(tmp_path):
+    path = tmp_path / "huge.yaml"
+    with path.open("w") as handle:  # what a parser would choke on: a 15 MB flow list, unterminated
+        handle.write("format: atlantis_gnc/model\nversion: 1\nmodel: {a: [")
+        handle.write("0.123456789, " * (15_000_000 // 13))
+    started = time.process_time()
+    with pytest.raises(FileTooLargeError, match=f"must be at most {MAX_FILE_BYTES} bytes; found 15000"):
+        load_model(path)
+    assert time.process_time() - started < 1.0  # refused by its size, not parsed (CPU time, not wall)
+
+
+def test_a_model_of_order_20_with_its_provenance_is_far_under_the_limit(tmp_path):
+    rng = np.random.default_rng(0)
+    n = 20
+    model = StateSpaceModel(
+        a=0.1 * rng.standard_normal((n, n)), b=rng.standard_normal((n, 1)), c=rng.standard_normal((3, n)),
+        d=np.zeros((3, 1)), g=0.01 * rng.standard_normal((n, 3)), dt_s=0.2, hankel_singular_values=rng.random(80),
+        provenance={"bags": [f"/data/2026-12-14/pass{i}" for i in range(50)], "order_choice": "x" * 2000,
+                    "held_out_windowed_fit_pct": [[91.2, 88.3, 97.5]] * 20})
+    path = save_model(tmp_path / "m20.yaml", model)
+    assert path.stat().st_size < MAX_FILE_BYTES / 20
+
+
+def test_yaml_aliases_are_refused(tmp_path):
+    text = "format: atlantis_gnc/model\nversion: 1\nrow: &r [1.0, 0.0]\nmodel:\n  a: [*r, *r]\n"
+    with pytest.raises(ModelFileError, match=r"YAML aliases \(\*name\) are not allowed"):
+        load_model(_write(tmp_path, text))
+
+
+def test_a_matrix_larger_than_any_model_is_refused_before_it_is_converted(tmp_path):
+    doc = _good(tmp_path)
+    doc["model"]["a"] = [[0.0, 0.0] for _ in range(MAX_MATRIX_DIMENSION + 1)]
+    with pytest.raises(ModelFileError, match=f"a may have at most {MAX_MATRIX_DIMENSION} rows and columns; found 201 x 2"):
+        load_model(_write(tmp_path, yaml.safe_dump(doc)))
+    doc = _good(tmp_path)
+    doc["model"]["b"] = 3.0
+    with pytest.raises(ModelFileError, match="b must be a list of rows"):
+        load_model(_write(tmp_path, doc))
+
+
+def test_text_that_is_not_utf8_and_yaml_errors_are_one_line(tmp_path):
+    path = tmp_path / "binary.yaml"
+    path.write_bytes(b"format: \xff\xfe\n")
+    with pytest.raises(ModelFileError, match="must be UTF-8 text"):
+        load_model(path)
+    with pytest.raises(ModelFileError) as info:
+        load_model(_write(tmp_path, "a: [1, 2\nb: 3\n"))
+    assert "\n" not in str(info.value) and "not valid YAML" in str(info.value)
+
+
+@pytest.mark.parametrize("exc", [FileTooLargeError, SampleTimeError, SpeedFloorError])
+def test_the_new_file_errors_are_what_the_nodes_and_tools_catch(exc):
+    from atlantis_gnc.core.errors import AtlantisGncError
+
+    assert issubclass(exc, ModelFileError) and issubclass(exc, ValueError) and issubclass(exc, AtlantisGncError)
+
+
+def test_the_kinematic_model_and_the_files_share_the_gnc_period():
+    from atlantis_gnc.core import kinematic
+
+    assert kinematic.GNC_PERIOD_S is GNC_PERIOD_S and math.isclose(discretize(normalized_kinematic_model()).dt_s, 0.2)
+
+
+def test_the_writer_never_writes_an_alias_the_reader_refuses(tmp_path):
+    shared = ["bag1", "bag2"]
+    model = boat_model(damping=0.05).replace(provenance={"bags": shared, "held_out": shared})
+    path = save_model(tmp_path / "shared.yaml", model)
+    assert "&id" not in path.read_text()
+    assert load_model(path).provenance == {"bags": shared, "held_out": shared}

@@ -365,8 +365,82 @@ def test_the_synchronizer_refuses_a_negative_tolerance():
         FixSynchronizer(FixPacer(0.2, 0.05), [], tolerance_s=-0.001)
 
 
+# --- a step without a fix (the deadline), fix-only and optional sensors (issue #13) ---------------------
+
+WAT = "water speed"
+
+
+def make_failsafe_sync() -> FixSynchronizer:
+    return FixSynchronizer(
+        FixPacer(0.2, 0.05),
+        [SensorBuffer(VEL, 0.15), SensorBuffer(RUD, 0.05, 2.0), SensorBuffer(HDG, 0.05, 2.0, frozen_fields=1),
+         SensorBuffer(WAT, 0.05)],
+        tolerance_s=0.005, fix_only=(VEL,), optional=(WAT,),
+    )
+
+
+def test_the_pacer_expects_the_next_fix_a_period_on_and_paces_a_step_there_without_one():
+    pacer = FixPacer(0.2, 0.05)
+    assert pacer.expected_ns() is None
+    with pytest.raises(RuntimeError, match="no expected fix before the first paced one"):
+        pacer.step_without_fix()
+    assert pacer.paces(1000 * MS)
+    assert pacer.expected_ns() == 1200 * MS
+    assert pacer.step_without_fix() == 1200 * MS and pacer.expected_ns() == 1400 * MS
+    assert not pacer.paces(1300 * MS)  # a fix half a period after the step without one does not pace
+    assert pacer.paces(1400 * MS)  # the GPS back on its phase
+
+
+def test_a_step_without_a_fix_waits_for_the_sensors_but_not_the_gps_velocity():
+    sync = make_failsafe_sync()
+    for name, value in ((VEL, (2.0, 0.0)), (RUD, (0.1,)), (HDG, (0.5, 0.01)), (WAT, (2.0,))):
+        sync.sample(name, 200 * MS, value)
+    (first,) = sync.fix(200 * MS, 36.8, -121.8, True)
+    assert first.valid
+    assert sync.missing_fix() == []  # 400 ms: the sensors of that instant have not come yet
+    assert sync.pending is not None and sync.pending[0] == 400 * MS
+    sync.sample(RUD, 400 * MS, (0.2,))
+    sync.sample(HDG, 400 * MS, (0.6, 0.01))
+    step = sync.sample(WAT, 400 * MS, (2.1,))
+    assert step is not None and not step.forced and not step.fix_present and not step.fix_ok
+    assert step.stamp_ns == 400 * MS and step.values[HDG] == (0.6, 0.01) and step.values[WAT] == (2.1,)
+    assert step.problems == ("no GPS fix by its deadline",)  # the velocity's staleness is no problem without a fix
+    assert VEL in step.sensor_problems and sync.missing == 1
+
+
+def test_an_optional_sensor_that_is_gone_neither_delays_nor_invalidates_a_step_with_a_good_fix():
+    sync = make_failsafe_sync()
+    sync.sample(WAT, 100 * MS, (2.0,))  # the water speed went quiet 0.1 s before the fix
+    for name, value in ((VEL, (2.0, 0.0)), (RUD, (0.1,)), (HDG, (0.5, 0.01))):
+        sync.sample(name, 200 * MS, value)
+    (step,) = sync.fix(200 * MS, 36.8, -121.8, True)
+    assert step.valid and not step.forced
+    assert step.sensor_problems == {WAT: "water speed stale: 0.100 s old at the fix (limit 0.05 s)"}
+    # without a usable fix the same sensor is waited for (the step needs it to dead-reckon)
+    for name, value in ((VEL, (2.0, 0.0)), (RUD, (0.2,)), (HDG, (0.6, 0.01))):
+        sync.sample(name, 400 * MS, value)
+    assert sync.fix(400 * MS, 36.8, -121.8, False) == []
+    step = sync.sample(WAT, 400 * MS, (2.0,))
+    assert step is not None and step.problems == ("GPS reports no fix",) and step.values[WAT] == (2.0,)
+
+
+def test_a_heading_frozen_on_its_yaw_is_frozen_whatever_its_yaw_rate_does():
+    sync = make_failsafe_sync()
+    for t in range(0, 2201, 10):
+        sync.sample(HDG, t * MS, (0.5, 0.001 * t))  # the yaw stuck, the rate field moving
+    buffer = sync.buffers[HDG]
+    sample, why = buffer.at(2200 * MS, sync.tolerance_ns)
+    assert sample is None and why == "heading frozen: unchanged for 2.20 s"
+
+
+def test_fix_only_and_optional_must_name_buffers():
+    with pytest.raises(ValueError, match=r"must name buffers \['heading'\]; found \['speed'\]"):
+        FixSynchronizer(FixPacer(0.2, 0.05), [SensorBuffer(HDG, 0.05)], tolerance_s=0.0, optional=("speed",))
+
+
 def test_the_cores_do_not_import_rclpy():
-    code = ("import sys, atlantis_gnc.core.pacing, atlantis_gnc.core.sample_sync, atlantis_gnc.core.control_loop; "
+    code = ("import sys, atlantis_gnc.core.pacing, atlantis_gnc.core.sample_sync, atlantis_gnc.core.control_loop, "
+            "atlantis_gnc.core.dead_reckoning, atlantis_gnc.core.fix_gate, atlantis_gnc.core.mission; "
             "print('rclpy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

@@ -27,7 +27,8 @@ from rclpy.experimental import EventsExecutor
 
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.core.guidance import GeoLine
-from atlantis_gnc.graph import GraphError, NodeSpec, node_graph
+from atlantis_gnc.graph import NEVER, GraphError, NodeSpec, RestartPolicy, node_graph
+from atlantis_gnc.nodes.foxglove_bridge import LIVE_VIEW_SUBSCRIPTIONS, live_view_nodes
 from atlantis_sim.core.scoring import CrossTrackScore, score
 from atlantis_sim.nodes.run_monitor import RunMonitor, RunSamples
 
@@ -44,8 +45,11 @@ SIM_OVERLAY = "sim.yaml"
 
 
 class Driver(enum.Enum):
+    """Who steers: the product's LQG, the identification pilot, or the ILOS baseline of the comparisons."""
+
     CONTROLLER = "lqg_controller"
     PILOT = "identification_pilot"
+    ILOS = "ilos_controller"
 
 
 @dataclass(frozen=True)
@@ -67,6 +71,8 @@ class SimRun:
     can_channel: str = UDP_MULTICAST_GROUP
     wall_timeout_s: float = 300.0
     stop_when_done: bool = True
+    live: bool = False
+    """Start the live view too (standard_views and the foxglove bridge on ws://127.0.0.1:8765)."""
 
 
 @dataclass(frozen=True)
@@ -77,6 +83,8 @@ class ClosedLoopRun:
     wall_s: float
     sim_s: float
     steady_real_time_factor: float
+    restarts: Mapping[str, int] = field(default_factory=dict)
+    """Nodes the supervisor restarted during the run, and how often ({} in a clean run): never silent."""
 
     @property
     def real_time_factor(self) -> float:
@@ -120,8 +128,8 @@ def _recorded_topics(run: SimRun, params_dir: Path) -> set[str]:
     else:
         data = yaml.safe_load((params_dir / "recorder.yaml").read_text())
         topics = {str(t) for t in data["/**/recorder"]["ros__parameters"]["topics"]}
-    if run.driver is Driver.PILOT:
-        topics.discard(CONTROLLER_STATE)  # the pilot publishes none: the recorder would wait for it forever
+    if run.driver is not Driver.CONTROLLER:
+        topics.discard(CONTROLLER_STATE)  # the pilot and ILOS publish none: the recorder would wait for it forever
     return topics
 
 
@@ -163,12 +171,14 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
         monitor = RunMonitor(list(run.lines), settle_s=run.settle_s, matched_before_start=chain, context=context)
         executor = EventsExecutor(context=context)
         executor.add_node(monitor)
-        with node_graph(log_dir, env) as graph:
+        # The GNC nodes are restarted when they die (the plant waits for the step's command meanwhile, up to its
+        # lockstep timeout); the simulator and the recorder are not: a new plant or bag would be another run.
+        with node_graph(log_dir, env, RestartPolicy()) as graph:
             recorded = _recorded_topics(run, params_dir)
             if run.record_bag is not None:
                 graph.start(NodeSpec("atlantis_gnc", "recorder", [params_dir / "recorder.yaml", sim],
                                      {"output": str(run.record_bag), "announce_wired": RECORDER_WIRED, **run.recorder,
-                                      "topics": sorted(recorded)}))
+                                      "topics": sorted(recorded)}), NEVER)
             if not one_process:
                 graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [params_dir / "can_bridge.yaml", sim], can))
             graph.start(NodeSpec("atlantis_gnc", "line_guidance", [params_dir / "line_guidance.yaml", sim],
@@ -176,9 +186,15 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
             if run.driver is Driver.CONTROLLER:
                 graph.start(NodeSpec("atlantis_gnc", "lqg_controller", [params_dir / "lqg_controller.yaml", sim],
                                      {"controller_file": str(run.controller_file), **run.controller}))
+            elif run.driver is Driver.ILOS:
+                graph.start(NodeSpec("atlantis_gnc", "ilos_controller", [params_dir / "ilos_controller.yaml", sim],
+                                     dict(run.controller)))
             else:
                 graph.start(NodeSpec("atlantis_sim", "identification_pilot", [params_dir / "identification_pilot.yaml", sim],
                                      dict(run.pilot)))
+            if run.live:
+                for spec in live_view_nodes(params_dir, lines_flat=_flat(run.lines), use_sim_time=True):
+                    graph.start(spec)
             # every node above and the monitor run on sim time: the plant starts its clock once they listen
             listeners = len(graph.processes) + 1 + int(one_process)
             wired = {  # the GNC chain, the scorer and the recorder subscribed before the first fix is sent
@@ -186,25 +202,24 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
                 "/atlantis/track_error": 2, "/atlantis/rudder/command": 2,
             }
             wired = {t: n + int(t in recorded) for t, n in wired.items()}
+            if run.live:
+                wired = {t: wired.get(t, 0) + LIVE_VIEW_SUBSCRIPTIONS.get(t, 0) for t in {*wired, *LIVE_VIEW_SUBSCRIPTIONS}}
             plant = {**can, **origin, "start_after_clock_subscribers": listeners, "start_after_truth_subscribers": 1,
                      "start_after_subscribers": [f"{t}={n}" for t, n in wired.items()],
                      **({"start_after_publishers": [f"{RECORDER_WIRED}=1"]} if run.record_bag is not None else {}),
                      **run.sim}
             if one_process:
                 graph.start(NodeSpec("atlantis_sim", "sim_with_bridge",
-                                     [params_dir / "plant_sim.yaml", params_dir / "can_bridge.yaml", sim], plant))
+                                     [params_dir / "plant_sim.yaml", params_dir / "can_bridge.yaml", sim], plant), NEVER)
             else:
-                graph.start(NodeSpec("atlantis_sim", "plant_sim", [params_dir / "plant_sim.yaml", sim], plant))
-            last_check = 0.0
+                graph.start(NodeSpec("atlantis_sim", "plant_sim", [params_dir / "plant_sim.yaml", sim], plant), NEVER)
             # Run to the end (the duration, or the mission's end), then on until the monitor holds every track
             # error and true state stamped up to it (each topic arrives in order): the score reads only those,
             # so where the run was stopped in wall time does not change it.
             while not monitor.complete_until(run.duration_s, stop_when_done=run.stop_when_done):
                 executor.spin_once(timeout_sec=0.05)
                 now = time.monotonic()
-                if now - last_check > 1.0:
-                    graph.check_alive()
-                    last_check = now
+                graph.supervise(now)
                 if now - started > run.wall_timeout_s:
                     raise GraphError(
                         f"the run reached only {monitor.sim_time_s:.1f} s of {run.duration_s} s sim time in "
@@ -219,6 +234,7 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
         wall_s = time.monotonic() - started
         s = monitor.samples_until(sim_s)
         result = score(s.cross_track_m, s.true_cross_track_m) if s.cross_track_m and s.true_cross_track_m else None
-        return ClosedLoopRun(result, s, exit_codes, wall_s, sim_s, steady)
+        restarts = {label: n for label, n in graph.restart_counts.items() if n}
+        return ClosedLoopRun(result, s, exit_codes, wall_s, sim_s, steady, restarts)
     finally:
         rclpy.try_shutdown(context=context)

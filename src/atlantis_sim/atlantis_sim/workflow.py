@@ -21,11 +21,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from atlantis_gnc import plots
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.core.guidance import GeoLine
 from atlantis_gnc.core.guidance import TrackError as TrackErrorRecord
+from atlantis_gnc.core.ilos import IlosController, IlosParameters
 from atlantis_gnc.core.kinematic import discretize, kinematic_model, normalized_kinematic_model
 from atlantis_gnc.core.lqg import ControllerDesign, ControllerKind, LqgController, design_controller, measurement
 from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
@@ -37,14 +39,16 @@ from atlantis_sim.closed_loop import (
     Driver,
     SimRun,
     back_and_forth,
-    run_sim,
     straight_line,
 )
 from atlantis_sim.core.offline import cross_track_std_m, run_offline
 from atlantis_sim.core.plant import CatamaranPlant, PlantParameters
+from atlantis_sim.nodes.run_monitor import RunSamples
+from atlantis_sim.parallel import SimJob, run_jobs
 
-__all__ = ["Workflow", "identification_runs", "identify_model", "design", "closed_loop", "speed_comparison",
-           "RUN_TOPICS", "SCORE_KEYS"]
+__all__ = ["Workflow", "Scenario", "identification_runs", "identify_model", "design", "closed_loop", "closed_loops",
+           "activity", "speed_comparison", "ilos_parameters", "demo_scenarios", "assess_targets", "RUN_TOPICS",
+           "SCORE_KEYS"]
 
 ORIGIN_DEG = (36.8, -121.8)
 RUN_TOPICS = ["/atlantis/track_error", "/atlantis/rudder/command", "/atlantis/gps/fix", "/atlantis/gps/velocity",
@@ -72,6 +76,10 @@ class Workflow:
     can_interface: str = "udp_multicast"
     can_channel: str = UDP_MULTICAST_GROUP
     log: Any = field(default=print, repr=False)
+    processes: int = 1
+    """Runs side by side, each in a network namespace of its own (atlantis_sim.parallel); 1: one after the other."""
+    live: bool = False
+    """Closed loops with the live view (standard_views, foxglove_bridge on ws://127.0.0.1:8765); one run at a time."""
 
     @property
     def can(self) -> dict[str, str]:
@@ -97,27 +105,30 @@ class Workflow:
 
 def identification_runs(w: Workflow, speeds_mps: Sequence[float], *, length_m: float, passes: int = 2,
                         seed: int = 1) -> list[Path]:
-    """One recorded run per speed: `passes` lines back and forth under the identification pilot."""
-    bags = []
+    """One recorded run per speed: `passes` lines back and forth under the identification pilot (run side by
+    side, `w.processes` at a time)."""
     lines = back_and_forth(ORIGIN_DEG, length_m=length_m, passes=passes)
+    jobs, bags = [], []
     for i, speed in enumerate(speeds_mps):
         bag = w.out / "bags" / f"identification_{i + 1}_{speed:.1f}mps"
         if bag.exists():
             raise GraphError(f"{bag} exists already; choose another --out or remove it")
         duration = passes * (length_m / speed + PASS_MARGIN_S)
         w.say(f"identification run {i + 1}/{len(speeds_mps)}: {passes} passes of {length_m:.0f} m at {speed} m/s -> {bag.name}")
-        run = run_sim(SimRun(
+        jobs.append(SimJob(SimRun(
             lines=lines, duration_s=duration, driver=Driver.PILOT, record_bag=bag, settle_s=5.0,
             sim={**w.pace, "plant.cruise_speed_mps": speed, "plant.seed": seed + i},
             pilot={"seed": seed + i}, recorder={"topics": RUN_TOPICS, "record_from_s": RECORD_FROM_S},
-            wall_timeout_s=w.wall_timeout_s(duration),
+            wall_timeout_s=w.wall_timeout_s(duration) * w.processes,
             **w.can,
-        ), params_dir=w.params_dir, log_dir=w.out / "logs" / bag.name, domain_id=w.domain_id)
-        _require_clean_exit(run, bag.name)
-        w.say(f"  {run.sim_s:.0f} s sim in {run.wall_s:.0f} s wall ({run.steady_real_time_factor:.1f}x once running, "
-              f"{w.describe_pace()})")
-        _require_lockstep(run, bag.name, w)
+        ), w.out / "logs" / bag.name))
         bags.append(bag)
+    for bag, run in zip(bags, run_jobs(jobs, params_dir=w.params_dir, domain_id=w.domain_id or 0,
+                                       processes=w.processes), strict=True):
+        _require_clean_exit(run, bag.name)
+        w.say(f"  {bag.name}: {run.sim_s:.0f} s sim in {run.wall_s:.0f} s wall ({run.steady_real_time_factor:.1f}x "
+              f"once running, {w.describe_pace()})")
+        _require_lockstep(run, bag.name, w)
     return bags
 
 
@@ -174,36 +185,72 @@ def design(w: Workflow, model_file: Path, *, cross_track_max_m: float | None = N
     return controller_file
 
 
-def closed_loop(w: Workflow, name: str, controller_file: Path, lines: Sequence[GeoLine], *, duration_s: float,
-                sim: Mapping[str, object], settle_s: float = 40.0) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop scenario: its summary key, the mission, the plant's parameters, how it is scored.
+
+    `offset_from_s`: the mean offset is the mean STE over the scored samples
+    stamped from then on (after a disturbance step has settled); None: over
+    all scored samples.
+    """
+
+    name: str
+    title: str
+    lines: Sequence[GeoLine]
+    duration_s: float
+    sim: Mapping[str, object]
+    settle_s: float = 40.0
+    offset_from_s: float | None = None
+
+
+def closed_loop(w: Workflow, name: str, controller_file: Path | None, lines: Sequence[GeoLine], *, duration_s: float,
+                sim: Mapping[str, object], settle_s: float = 40.0, driver: Driver = Driver.CONTROLLER) -> dict[str, Any]:
     """One scored closed-loop run across processes, its plots and its summary entry."""
-    w.say(f"closed loop, {name}: {len(lines)} lines, {duration_s:.0f} s sim, {w.describe_pace()}")
-    bag = w.out / "bags" / f"run_{name}"
-    run = run_sim(SimRun(
-        lines=lines, duration_s=duration_s, controller_file=controller_file, record_bag=bag, settle_s=settle_s,
-        sim={**w.pace, **sim}, recorder={"topics": RUN_TOPICS, "record_from_s": RECORD_FROM_S},
-        wall_timeout_s=w.wall_timeout_s(duration_s), **w.can,
-    ), params_dir=w.params_dir, log_dir=w.out / "logs" / name, domain_id=w.domain_id)
-    _require_clean_exit(run, name)
-    _require_lockstep(run, name, w)
+    scenario = Scenario(name, name, lines, duration_s, sim, settle_s)
+    return closed_loops(w, [(scenario, driver, controller_file)])[0]
+
+
+def closed_loops(w: Workflow, runs: Sequence[tuple[Scenario, Driver, Path | None]]) -> list[dict[str, Any]]:
+    """Scored closed-loop runs, `w.processes` side by side; per run its plots and its summary entry, in order."""
+    jobs, labels = [], []
+    for scenario, driver, controller_file in runs:
+        label = scenario.name if driver is Driver.CONTROLLER else f"{driver.name.lower()}_{scenario.name}"
+        w.say(f"closed loop, {label} ({driver.value}): {scenario.title}, {len(scenario.lines)} line(s), "
+              f"{scenario.duration_s:.0f} s sim, {w.describe_pace()}")
+        jobs.append(SimJob(SimRun(
+            lines=scenario.lines, duration_s=scenario.duration_s, driver=driver, controller_file=controller_file,
+            record_bag=w.out / "bags" / f"run_{label}", settle_s=scenario.settle_s, sim={**w.pace, **scenario.sim},
+            recorder={"topics": RUN_TOPICS, "record_from_s": RECORD_FROM_S}, live=w.live,
+            wall_timeout_s=w.wall_timeout_s(scenario.duration_s) * w.processes, **w.can,
+        ), w.out / "logs" / label))
+        labels.append(label)
+    results = run_jobs(jobs, params_dir=w.params_dir, domain_id=w.domain_id or 0, processes=w.processes)
+    return [_entry(w, label, scenario, job.run.record_bag, run)
+            for label, (scenario, _, _), job, run in zip(labels, runs, jobs, results, strict=True)]
+
+
+def _entry(w: Workflow, label: str, scenario: Scenario, bag: Path | None, run: ClosedLoopRun) -> dict[str, Any]:
+    _require_clean_exit(run, label)
+    _require_lockstep(run, label, w)
     if run.score is None:
-        raise GraphError(f"{name}: no scored samples (the boat never settled on a line); logs in {w.out / 'logs' / name}")
+        raise GraphError(f"{label}: no scored samples (the boat never settled on a line); logs in {w.out / 'logs' / label}")
     s, samples = run.score, run.samples
     figures = w.out / "figures"
     plane = LocalTangentPlane(*ORIGIN_DEG)
     enu = [(*plane.to_enu(ln.start_latitude_deg, ln.start_longitude_deg)[:2], *plane.to_enu(ln.end_latitude_deg, ln.end_longitude_deg)[:2])
-           for ln in lines]
-    plots.trajectory(np.array(samples.true_east_m), np.array(samples.true_north_m), enu, figures / f"{name}_trajectory.png",
-                     f"{name}: track (Fig. 11/14)")
+           for ln in scenario.lines]
+    plots.trajectory(np.array(samples.true_east_m), np.array(samples.true_north_m), enu, figures / f"{label}_trajectory.png",
+                     f"{label}: track (Fig. 11/14)")
     plots.cross_track_history(np.array(samples.time_s), np.array(samples.cross_track_m), np.array(samples.true_time_s),
-                              np.array(samples.true_cross_track_m), figures / f"{name}_cross_track.png",
-                              f"{name}: cross-track on the controlled segments (Fig. 12/15)")
+                              np.array(samples.true_cross_track_m), figures / f"{label}_cross_track.png",
+                              f"{label}: cross-track on the controlled segments (Fig. 12/15)")
     plots.cross_track_histogram(np.array(samples.cross_track_m), np.array(samples.true_cross_track_m),
-                                figures / f"{name}_histogram.png", f"{name}: cross-track distribution (Fig. 13/16)")
+                                figures / f"{label}_histogram.png", f"{label}: cross-track distribution (Fig. 13/16)")
     wind = np.array(samples.true_wind_mps)
     speed = np.array(samples.true_speed_mps)
     entry: dict[str, Any] = {
         **{k: getattr(s, k) for k in SCORE_KEYS}, "samples": s.samples, "true_samples": s.true_samples,
+        **activity(samples, offset_from_s=scenario.offset_from_s),
         "sim_s": run.sim_s, "wall_s": run.wall_s, "real_time_factor": run.steady_real_time_factor, "bag": str(bag),
         "pace": w.describe_pace(), "lockstep_timeouts": samples.lockstep_timeouts(),
         "warn_diagnostics_while_tracking": len(samples.tracking_diagnostics()),
@@ -212,17 +259,47 @@ def closed_loop(w: Workflow, name: str, controller_file: Path, lines: Sequence[G
         "speed_min_mps": float(speed.min()) if speed.size else math.nan,
         "speed_max_mps": float(speed.max()) if speed.size else math.nan,
     }
-    if sim.get("plant.propulsion") == "wing_sail" and wind.size:
-        plots.wind_and_speed(np.array(samples.true_all_time_s), wind, speed, figures / f"{name}_wind.png",
-                             f"{name}: true wind and boat speed")
+    if scenario.sim.get("plant.propulsion") == "wing_sail" and wind.size:
+        plots.wind_and_speed(np.array(samples.true_all_time_s), wind, speed, figures / f"{label}_wind.png",
+                             f"{label}: true wind and boat speed")
         entry.update(wind_mean_mps=float(wind.mean()), wind_min_mps=float(wind.min()), wind_max_mps=float(wind.max()),
                      wind_variation=float((wind.max() - wind.min()) / wind.mean()))
-    w.say(f"  STE mean {s.cross_track_mean_m:+.3f} m std {s.cross_track_std_m:.3f} m; TSE mean "
-          f"{s.true_cross_track_mean_m:+.3f} m std {s.true_cross_track_std_m:.3f} m ({run.steady_real_time_factor:.1f}x)")
+    w.say(f"  {label}: STE mean {s.cross_track_mean_m:+.3f} m std {s.cross_track_std_m:.3f} m; TSE mean "
+          f"{s.true_cross_track_mean_m:+.3f} m std {s.true_cross_track_std_m:.3f} m; offset {entry['offset_m']:+.3f} m; "
+          f"rudder std {entry['rudder_angle_std_deg']:.2f} deg, {100 * entry['rate_limited_fraction']:.1f} % at the rate "
+          f"limit ({run.steady_real_time_factor:.1f}x)")
     return entry
 
 
-def speed_comparison(w: Workflow, lqg: ControllerDesign, *, speeds_mps: Sequence[float],
+def activity(samples: RunSamples, *, offset_from_s: float | None = None) -> dict[str, float]:
+    """The scored run's offset, rudder activity and worst excursion after settling.
+
+    offset_m: mean STE over the scored samples (from `offset_from_s` on when
+    given); rudder_angle_std_deg: std of the true rudder angle over the scored
+    true states; navigation_error_std_m: std of STE - TSE at the track errors'
+    stamps (the GPS error across the line, which the controller cannot see); rate_limited_fraction: share of the scored controller
+    commands at the rate limit; worst_cross_track_m / worst_true_cross_track_m:
+    the largest |STE| / |TSE| after settling.
+    """
+    t = np.asarray(samples.time_s)
+    ste = np.asarray(samples.cross_track_m)
+    tse = np.asarray(samples.true_cross_track_m)
+    window = ste if offset_from_s is None else ste[t >= offset_from_s]
+    rudder = np.degrees(np.asarray(samples.true_rudder_angle_rad))
+    saturated = np.asarray(samples.scored_command_saturated, dtype=bool)
+    true_t = np.asarray(samples.true_time_s)
+    navigation = ste - np.interp(t, true_t, tse) if ste.size and tse.size else np.array([])
+    return {
+        "navigation_error_std_m": float(navigation.std()) if navigation.size else math.nan,
+        "offset_m": float(window.mean()) if window.size else math.nan,
+        "rudder_angle_std_deg": float(rudder.std()) if rudder.size else math.nan,
+        "rate_limited_fraction": float(saturated.mean()) if saturated.size else math.nan,
+        "worst_cross_track_m": float(np.abs(ste).max()) if ste.size else math.nan,
+        "worst_true_cross_track_m": float(np.abs(tse).max()) if tse.size else math.nan,
+    }
+
+
+def speed_comparison(w: Workflow, lqg: ControllerDesign, *, speeds_mps: Sequence[float], ilos: IlosParameters,
                      kinematic_cross_track_max_m: float, paper_cross_track_max_m: float = 0.1,
                      design_speed_mps: float = 2.0, duration_s: float = 150.0, settle_s: float = 60.0) -> dict[str, Any]:
     """Section 3 on the simulated boat: cross-track std against speed per controller (inf: diverged).
@@ -249,6 +326,7 @@ def speed_comparison(w: Workflow, lqg: ControllerDesign, *, speeds_mps: Sequence
         f"kinematic LQR, velocity-invariant, y_max {kinematic_cross_track_max_m:g} m": (invariant(kinematic_cross_track_max_m), Normalization.EXACT),
         f"kinematic LQR, velocity-invariant, y_max {paper_cross_track_max_m:g} m": (invariant(paper_cross_track_max_m), Normalization.EXACT),
         f"identified LQG ({lqg_label(lqg)})": (lqg, lqg.model.normalization),
+        f"ILOS baseline ({ilos_label(ilos)})": (ilos, Normalization.NONE),
     }
     line = straight_line(ORIGIN_DEG, length_m=5000.0)
     table: dict[str, list[float]] = {}
@@ -275,10 +353,96 @@ def lqg_label(design: ControllerDesign) -> str:
             f"disturbances {list(aug) or 'none'}" + (f", delay margin {margin:.3f} s" if margin is not None else ""))
 
 
-def _law(design: ControllerDesign, kind: Normalization) -> Any:
+def ilos_label(p: IlosParameters) -> str:
+    lookahead = f"lookahead {p.lookahead_s:g} s x V" if p.lookahead_s > 0 else f"lookahead {p.lookahead_m:g} m"
+    return f"{lookahead}, sigma {p.integral_gain:g}, omega {p.heading_bandwidth_rad_s:g} rad/s, k_d {p.heading_damping_s:g} s"
+
+
+def _law(design: ControllerDesign | IlosParameters, kind: Normalization) -> Any:
+    if isinstance(design, IlosParameters):
+        return IlosController(design).step
     controller = LqgController(design)
 
     def law(e: TrackErrorRecord) -> float:
         return controller.step(measurement(e, normalized=kind is not Normalization.NONE)).rudder_rate_rad_s
 
     return law
+
+
+def ilos_parameters(params_dir: Path) -> IlosParameters:
+    """The ILOS baseline's settings as `params/ilos_controller.yaml` gives them to the node (degrees -> radians)."""
+    values = yaml.safe_load((params_dir / "ilos_controller.yaml").read_text())["/**/ilos_controller"]["ros__parameters"]
+    return IlosParameters(
+        lookahead_m=values["lookahead_m"], lookahead_s=values["lookahead_s"], integral_gain=values["integral_gain"],
+        heading_bandwidth_rad_s=values["heading_bandwidth_rad_s"], heading_damping_s=values["heading_damping_s"],
+        derivative_filter_s=values["derivative_filter_s"], rudder_tracking_s=values["rudder_tracking_s"],
+        rudder_angle_max_rad=math.radians(values["rudder_angle_max_deg"]),
+        rudder_rate_limit_rad_s=math.radians(values["rudder_rate_limit_deg_s"]),
+        speed_floor_mps=values["speed_floor_mps"], lever_m=values["lever_m"],
+    )
+
+
+TRIM_STEP_DEG = 3.0
+
+
+def demo_scenarios(*, scenario_s: float = 240.0) -> list[Scenario]:
+    """Issue 12's scenarios, seeds fixed: trolling at 2 m/s (two lines and a turn), 1.5 and 3 m/s; the wing
+    sail in gusty wind (mean 6 m/s); a steady 0.1 m/s cross current; a 3 deg rudder-trim step at mid-run.
+
+    The single-line scenarios start 2 m off the line and last `scenario_s`;
+    the trim step comes at half of it and its offset is scored from 50 s after.
+    """
+    def line(speed_mps: float, duration_s: float) -> list[GeoLine]:
+        return [straight_line(ORIGIN_DEG, length_m=speed_mps * duration_s + 100.0)]
+
+    step_s = scenario_s / 2
+    return [
+        Scenario("trolling", "trolling motor, 2 m/s, two lines and a turn",
+                 back_and_forth(ORIGIN_DEG, length_m=300.0, passes=2), 360.0,
+                 {"initial_north_m": 5.0, "plant.seed": 21}),
+        Scenario("trolling_1.5", "trolling motor, 1.5 m/s", line(1.5, scenario_s), scenario_s,
+                 {"initial_north_m": 2.0, "plant.cruise_speed_mps": 1.5, "plant.seed": 23}),
+        Scenario("trolling_3", "trolling motor, 3 m/s", line(3.0, scenario_s), scenario_s,
+                 {"initial_north_m": 2.0, "plant.cruise_speed_mps": 3.0, "plant.seed": 24}),
+        Scenario("wing", "wing sail, gusty wind (mean 6 m/s)", [straight_line(ORIGIN_DEG, length_m=900.0)], 330.0,
+                 {"plant.propulsion": "wing_sail", "plant.seed": 22, "initial_north_m": 5.0}),
+        Scenario("current", "trolling motor, 2 m/s, steady 0.1 m/s cross current", line(2.0, scenario_s), scenario_s,
+                 {"initial_north_m": 2.0, "plant.current_north_mps": 0.1, "plant.seed": 25}),
+        Scenario("trim_step", f"trolling motor, 2 m/s, {TRIM_STEP_DEG:g} deg rudder-trim step at {step_s:.0f} s",
+                 line(2.0, scenario_s), scenario_s,
+                 {"initial_north_m": 2.0, "plant.rudder_trim_step_at_s": step_s,
+                  "plant.rudder_trim_step_rad": math.radians(TRIM_STEP_DEG), "plant.seed": 26},
+                 offset_from_s=step_s + 50.0),
+    ]
+
+
+def assess_targets(lqg: Mapping[str, Mapping[str, Any]], ilos: Mapping[str, Mapping[str, Any]],
+                   comparison: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Issue 12's targets for our LQG: each with its figure, its bound, met or not, and by how much it misses."""
+    out: list[dict[str, Any]] = []
+
+    def check(target: str, value: float, bound: float, *, strict: bool = False) -> None:
+        met = bool(value < bound if strict else value <= bound)
+        out.append({"target": target, "value": float(value), "bound": bound, "met": met,
+                    "miss": 0.0 if met else float(value - bound)})
+
+    for name in ("trolling", "trolling_1.5", "trolling_3"):
+        if name in lqg:
+            check(f"{name}: STE std <= 0.10 m", lqg[name]["cross_track_std_m"], 0.10)
+            check(f"{name}: |STE mean| <= 0.01 m", abs(lqg[name]["cross_track_mean_m"]), 0.01)
+    if "wing" in lqg:
+        check("wing: STE std <= 0.20 m", lqg["wing"]["cross_track_std_m"], 0.20)
+    for name, entry in lqg.items():
+        check(f"{name}: |mean offset| <= 0.02 m", abs(entry["offset_m"]), 0.02)
+        check(f"{name}: TSE std / navigation error std <= 1.1",
+              entry["true_cross_track_std_m"] / entry["navigation_error_std_m"], 1.1)
+        if name in ilos:
+            check(f"{name}: STE std minus ILOS's < 0 m", entry["cross_track_std_m"] - ilos[name]["cross_track_std_m"], 0.0,
+                  strict=True)
+            check(f"{name}: TSE std minus ILOS's < 0 m",
+                  entry["true_cross_track_std_m"] - ilos[name]["true_cross_track_std_m"], 0.0, strict=True)
+    rows = [v for k, v in comparison["cross_track_std_m"].items() if k.startswith("identified LQG")]
+    if rows:
+        check(f"no limit cycle from {min(comparison['speeds_mps']):g} to {max(comparison['speeds_mps']):g} m/s: "
+              "worst offline STE std <= 0.5 m", max(rows[0]), 0.5)
+    return out

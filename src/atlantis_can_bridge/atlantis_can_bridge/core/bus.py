@@ -2,13 +2,12 @@
 
 On the boat the interface is socketcan (can0); in tests python-can's virtual
 bus (one process) or udp_multicast (across processes, inside a private
-network namespace only). A lost bus is reopened with exponential back-off,
-so a flapping interface does not spin the CPU.
+network namespace only). When to reopen a lost bus, and the back-off, are
+`core.link`'s.
 """
 
 from __future__ import annotations
 
-import math
 import os
 import socket
 from dataclasses import dataclass
@@ -18,7 +17,7 @@ import can
 
 from .errors import BusConfigurationError
 
-__all__ = ["BusConfig", "ReconnectBackoff", "is_bus_off", "enlarge_receive_buffer", "CAN_ERR_BUSOFF", "CAN_ERR_RESTARTED"]
+__all__ = ["BusConfig", "is_bus_off", "is_restarted", "enlarge_receive_buffer", "CAN_ERR_BUSOFF", "CAN_ERR_RESTARTED"]
 
 CAN_ERR_BUSOFF = 0x40
 """Linux SocketCAN error class bit (linux/can/error.h) of an error frame: the controller went bus-off."""
@@ -57,32 +56,14 @@ class BusConfig:
         return f"{self.interface}:{self.channel}"
 
 
-@dataclass
-class ReconnectBackoff:
-    """Delay before the next attempt: initial_s, doubling per failure, at most max_s."""
-
-    initial_s: float = 0.1
-    max_s: float = 5.0
-    failures: int = 0
-    next_attempt_s: float = -math.inf
-
-    def due(self, now_s: float) -> bool:
-        return now_s >= self.next_attempt_s
-
-    def failed(self, now_s: float) -> float:
-        delay = min(self.max_s, self.initial_s * 2.0 ** self.failures)
-        self.failures += 1
-        self.next_attempt_s = now_s + delay
-        return delay
-
-    def succeeded(self) -> None:
-        self.failures = 0
-        self.next_attempt_s = -math.inf
-
-
 def is_bus_off(msg: can.Message) -> bool:
     """An error frame that reports bus-off (SocketCAN error class)."""
     return bool(msg.is_error_frame and msg.arbitration_id & CAN_ERR_BUSOFF)
+
+
+def is_restarted(msg: can.Message) -> bool:
+    """An error frame that reports the controller's restart after bus-off (`ip link ... restart-ms`)."""
+    return bool(msg.is_error_frame and msg.arbitration_id & CAN_ERR_RESTARTED)
 
 
 def enlarge_receive_buffer(bus: can.BusABC, size_bytes: int) -> int | None:

@@ -1,11 +1,13 @@
 """The last gate before the rudder actuator: nothing garbage reaches the boat.
 
 A rudder-rate command from a GNC node is sent only when it is finite, known
-(mode CONTROL, HOLD or OPEN_LOOP) and fresh (its stamp, the time of the
+(mode CONTROL, HOLD, OPEN_LOOP or SAFE) and fresh (its stamp, the time of the
 measurement it answers, at most `max_age_s` old); it is clamped to the actuator's
-rate limit (the DBC's range of RudderCommand.rudder_rate_rad_s). When no
-valid command has come for `timeout_s`, the gate gives the safe command:
-hold the rudder (rate 0, mode HOLD), and says so.
+rate limit (the DBC's range of RudderCommand.rudder_rate_rad_s). A SAFE
+command's own rate is ignored: the gate sends the centring rate the caller
+computed from the measured rudder angle (`core.centring`). When no valid
+command has come for `timeout_s` (the node's deadline timer says when), the
+gate gives the safe command: mode SAFE at the centring rate, and says why.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ import enum
 import math
 from collections import Counter
 from dataclasses import dataclass, field
+
+from .centring import CentringRate
 
 __all__ = ["CommandMode", "GateDecision", "RudderCommandGate"]
 
@@ -24,17 +28,20 @@ class CommandMode(enum.IntEnum):
     CONTROL = 0
     HOLD = 1
     OPEN_LOOP = 2
+    SAFE = 3
 
 
 @dataclass(frozen=True)
 class GateDecision:
-    """What goes on the bus: rate rad/s, mode; `safe` when it is the hold command."""
+    """What goes on the bus: rate rad/s, mode; `safe` when it is the safe command (mode SAFE),
+    `own` when the bridge sends it on its own (command loss), not for a command received."""
 
     rudder_rate_rad_s: float
     mode: CommandMode
     safe: bool
     clamped: bool
     reason: str
+    own: bool = False
 
 
 @dataclass
@@ -58,15 +65,21 @@ class RudderCommandGate:
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be positive; found {value!r}")
 
-    def command(self, rudder_rate_rad_s: float, mode: int, stamp_s: float, now_s: float) -> GateDecision | None:
-        """A command as received; None when it is rejected (nothing is sent for it)."""
-        if not math.isfinite(rudder_rate_rad_s):
-            self.rejected["non_finite"] += 1
-            return None
+    commanded_safe: int = 0
+
+    def command(self, rudder_rate_rad_s: float, mode: int, stamp_s: float, now_s: float,
+                centring: CentringRate | None = None) -> GateDecision | None:
+        """A command as received; None when it is rejected (nothing is sent for it).
+
+        `centring` is the centring rate for a SAFE command (rate 0 when None).
+        """
         try:
             checked_mode = CommandMode(mode)
         except ValueError:
             self.rejected["unknown_mode"] += 1
+            return None
+        if not math.isfinite(rudder_rate_rad_s) and checked_mode is not CommandMode.SAFE:
+            self.rejected["non_finite"] += 1
             return None
         if not math.isfinite(stamp_s) or now_s - stamp_s > self.max_age_s:
             self.rejected["stale"] += 1
@@ -74,6 +87,11 @@ class RudderCommandGate:
         if stamp_s - now_s > self.max_age_s:
             self.rejected["from_the_future"] += 1
             return None
+        if checked_mode is CommandMode.SAFE:
+            self.last_valid_s = now_s
+            self.commanded_safe += 1
+            self.last = self._centring(centring, "commanded by the GNC", own=False)
+            return self.last
         rate = rudder_rate_rad_s if checked_mode is not CommandMode.HOLD else 0.0
         clamped = abs(rate) > self.rate_limit_rad_s
         if clamped:
@@ -86,10 +104,18 @@ class RudderCommandGate:
     def expired(self, now_s: float) -> bool:
         return now_s - self.last_valid_s > self.timeout_s
 
-    def safe(self, now_s: float) -> GateDecision:
-        """The hold command, with why."""
+    def safe(self, now_s: float, centring: CentringRate | None = None) -> GateDecision:
+        """The bridge's own safe command (command loss): mode SAFE at the centring rate, with why."""
         self.safe_sent += 1
         since = now_s - self.last_valid_s
-        reason = "no valid command yet" if not math.isfinite(since) else f"no valid command for {since:.2f} s"
-        self.last = GateDecision(0.0, CommandMode.HOLD, True, False, reason)
+        cause = "no valid command yet" if not math.isfinite(since) else f"no valid command for {since:.2f} s"
+        self.last = self._centring(centring, cause, own=True)
         return self.last
+
+    def _centring(self, centring: CentringRate | None, cause: str, *, own: bool) -> GateDecision:
+        rate = 0.0 if centring is None else centring.rate_rad_s
+        how = "no centring rate: rate 0" if centring is None else centring.reason
+        clamped = abs(rate) > self.rate_limit_rad_s
+        if clamped:
+            rate = math.copysign(self.rate_limit_rad_s, rate)
+        return GateDecision(rate, CommandMode.SAFE, True, clamped, f"{cause}; {how}", own=own)

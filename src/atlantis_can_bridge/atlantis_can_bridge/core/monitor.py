@@ -120,19 +120,14 @@ class ModuleMonitor:
 
 @dataclass
 class BusMonitor:
-    """Counts of what belongs to no module, and the bus state."""
+    """Counts of what belongs to no module: all frames, unknown ids, and frames with our own (the GNC's) ids.
 
-    state: str = "closed"
+    `own_id_errors` counts, by kind, frames carrying an id the GNC sends
+    (RudderCommand, WingCommand, Heartbeat_GNC) that fail to decode or whose
+    checksum is wrong: another sender or a corrupted echo of ours.
+    """
+
     frames: int = 0
     unknown_ids: int = 0
-    error_frames: int = 0
-    bus_errors: int = 0
-    reconnects: int = 0
-    last_error: str = ""
-
-    def level(self) -> Level:
-        if self.state != "active":
-            return Level.ERROR
-        if self.unknown_ids or self.error_frames or self.bus_errors:
-            return Level.WARN
-        return Level.OK
+    own_id_frames: int = 0
+    own_id_errors: Counter[str] = field(default_factory=Counter)

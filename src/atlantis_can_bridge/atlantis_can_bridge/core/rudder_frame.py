@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from .dbc import CanCodec
 from .errors import CanBridgeError
 
-__all__ = ["crc8_j1850", "rudder_command_frame", "stamp_ms", "CommandCheck", "RudderCommandReceiver", "RUDDER_COMMAND"]
+__all__ = ["crc8_j1850", "frame_checksum", "rudder_command_frame", "stamp_ms", "CommandCheck", "RudderCommandReceiver", "RUDDER_COMMAND"]
 
 RUDDER_COMMAND = "RudderCommand"
 _CHECKSUM_BYTE = 7
@@ -51,8 +51,13 @@ def stamp_ms(stamp_ns: int) -> int:
     return (int(stamp_ns) // 1_000_000) % _STAMP_MODULUS
 
 
+def frame_checksum(frame_id: int, data: bytes, checksum_byte: int) -> int:
+    """The CRC-8 of a GNC command frame: over the frame id's low byte and the data bytes before `checksum_byte`."""
+    return crc8_j1850(bytes([frame_id & 0xFF]) + bytes(data[:checksum_byte]))
+
+
 def _checksum(frame_id: int, data: bytes) -> int:
-    return crc8_j1850(bytes([frame_id & 0xFF]) + data[:_CHECKSUM_BYTE])
+    return frame_checksum(frame_id, data, _CHECKSUM_BYTE)
 
 
 def rudder_command_frame(codec: CanCodec, *, rudder_rate_rad_s: float, mode: int, counter: int,

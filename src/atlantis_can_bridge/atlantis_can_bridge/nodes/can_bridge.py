@@ -11,25 +11,39 @@ Publishes   /atlantis/gps/fix (sensor_msgs/NavSatFix), /atlantis/gps/velocity
             GPS_Velocity frame (which carries the fix status) has come, with
             that status; /diagnostics
             (diagnostic_msgs/DiagnosticArray): per module frame rate, age of
-            the last frame, decode errors, heartbeat; the bus state; the
-            rudder command gate.
+            the last frame, decode errors, heartbeat; the bus link (state,
+            back-off, error frames, receive and send failures by kind, frames
+            with our own ids); the rudder and wing command gates (failsafe
+            active and why, TX counter and checksum).
 Subscribes  /atlantis/rudder/command: checked, clamped and sent as the DBC's
             RudderCommand frame (with its rolling counter, the stamp of the
-            measurement it answers and its CRC-8); without a valid command for
-            `command_timeout_s` the bridge sends the safe command (hold).
+            measurement it answers and its CRC-8); a MODE_SAFE command is sent
+            at the centring rate computed from the measured rudder angle
+            (`core.centring`), with its own stamp. A deadline timer, re-armed
+            at each valid command, fires `command_timeout_s` after the last
+            one: the bridge then sends MODE_SAFE frames on its own at the
+            command cycle, each at the centring rate of the latest measured
+            angle, and after `command_loss_feather_s` feathers the wing.
+            /atlantis/wing/command (WingCommand): checked and sent as the DBC's
+            WingCommand frame every cycle (1 s) and at once on change; TRIM
+            until told otherwise.
 
 A receive thread reads the bus and publishes; the executor thread sends
-commands, heartbeats and diagnostics. A lost bus (bus-off, interface gone)
-is reopened with back-off; bad frames are counted and dropped, never
-published.
+commands, heartbeats and diagnostics. Every exception in either path is
+caught, counted and logged the first time; when to reopen the bus and how long
+to back off is `core.link`'s state machine. A receive thread that dies anyway
+(a BaseException) makes the node report ERROR and exit non-zero.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import signal
 import sys
 import threading
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -41,12 +55,17 @@ from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
-from atlantis_can_bridge.core.bus import BusConfig, ReconnectBackoff, enlarge_receive_buffer, is_bus_off
-from atlantis_can_bridge.core.command_gate import GateDecision, RudderCommandGate
+from atlantis_can_bridge.core.bus import BusConfig, enlarge_receive_buffer, is_bus_off, is_restarted
+from atlantis_can_bridge.core.centring import CentringLaw, CentringRate
+from atlantis_can_bridge.core.command_gate import CommandMode, GateDecision, RudderCommandGate
 from atlantis_can_bridge.core.dbc import CanCodec, DecodedFrame
 from atlantis_can_bridge.core.errors import FrameLengthError, SignalRangeError, UnknownFrameError
+from atlantis_can_bridge.core.fault_injection import FaultInjectingBus, FaultPlan
+from atlantis_can_bridge.core.link import BusLink, LinkAction, LinkConfig, LinkState
 from atlantis_can_bridge.core.monitor import STALE_CYCLES, BusMonitor, Level, ModuleMonitor
-from atlantis_can_bridge.core.rudder_frame import RUDDER_COMMAND, rudder_command_frame
+from atlantis_can_bridge.core.rudder_frame import RUDDER_COMMAND, frame_checksum, rudder_command_frame
+from atlantis_can_bridge.core.wing_frame import WING_COMMAND, WingMode, wing_command_frame
+from atlantis_can_bridge.core.wing_gate import WingCommandGate
 from atlantis_gnc.ros import (
     COMMAND_QOS,
     SENSOR_QOS,
@@ -56,7 +75,7 @@ from atlantis_gnc.ros import (
     run_node,
     stamp_to_ns,
 )
-from atlantis_msgs.msg import ApparentWind, Heading, RudderAngle, RudderCommand, WaterSpeed, WingTail
+from atlantis_msgs.msg import ApparentWind, Heading, RudderAngle, RudderCommand, WaterSpeed, WingCommand, WingTail
 
 __all__ = ["CanBridgeNode", "main", "PARAMETERS", "GPS_FIX_STATUS", "SENSOR_TOPICS"]
 
@@ -65,17 +84,37 @@ PARAMETERS = (
     ParameterSpec("channel", "can0", "python-can channel (can0, vcan0, a virtual channel name, a multicast group)", read_only=True),
     ParameterSpec("bitrate", 1_000_000, "CAN bitrate, bit/s (interfaces that set it; socketcan's is set with ip link)", 10_000, 1_000_000, read_only=True),
     ParameterSpec("dbc_file", "", "CAN database; empty for the one shipped in atlantis_can_bridge/data", read_only=True),
-    ParameterSpec("command_timeout_s", 0.5, "without a valid rudder command for this long the bridge sends hold, s", 0.05, 10.0),
-    ParameterSpec("command_max_age_s", 1.0, "a command whose stamp (its measurement's time) is older is refused, s", 0.05, 10.0),
+    ParameterSpec("command_timeout_s", 0.3, "deadline after the last valid rudder command: then the bridge sends MODE_SAFE "
+                  "(centring) on its own, s", 0.05, 10.0, read_only=True),
+    ParameterSpec("command_max_age_s", 1.0, "a rudder or wing command whose stamp is older is refused, s", 0.05, 10.0),
+    ParameterSpec("centre_time_constant_s", 1.0, "centring law tau: rate = -angle / tau (bounded), s; at least the "
+                  "command cycle (0.2 s) so it never overshoots centre", 0.2, 10.0, read_only=True),
+    ParameterSpec("centre_rate_max_rad_s", 0.1745, "bound on the centring rate, rad/s (0.1745 = 10 deg/s)", 0.001, 0.4364,
+                  read_only=True),
+    ParameterSpec("centre_deadband_rad", 0.0175, "no centring within this angle of centre, rad (0.0175 = 1 deg: 5 sigma of the sensor noise)", 0.0, 0.1,
+                  read_only=True),
+    ParameterSpec("centre_angle_max_age_s", 0.1, "a measured rudder angle older than this is not used: centring rate 0, s",
+                  0.01, 5.0, read_only=True),
+    ParameterSpec("command_loss_feather_s", 5.0, "after this long without a valid rudder command the wing is feathered, s",
+                  0.1, 600.0, read_only=True),
     ParameterSpec("diagnostics_period_s", 1.0, "period of /diagnostics, s", 0.1, 10.0, read_only=True),
-    ParameterSpec("reconnect_initial_s", 0.1, "first delay before reopening a lost bus, s (doubles per failure)", 0.01, 10.0, read_only=True),
+    ParameterSpec("reconnect_initial_s", 0.1, "first delay before reopening a lost bus, s (doubles per back-off step)", 0.01, 10.0, read_only=True),
     ParameterSpec("reconnect_max_s", 5.0, "longest delay between attempts to reopen the bus, s", 0.1, 60.0, read_only=True),
+    ParameterSpec("healthy_reset_s", 10.0, "the back-off returns to its first step only after the bus has been this long "
+                  "without an error, s", 0.1, 3600.0, read_only=True),
+    ParameterSpec("errors_to_reopen", 3, "consecutive receive failures (or interface-down send failures) that make the "
+                  "bridge reopen the bus", 1, 1000, read_only=True),
+    ParameterSpec("bus_off_reopen_s", 1.0, "a bus-off (error frame) not cleared for this long makes the bridge reopen the bus, s",
+                  0.01, 60.0, read_only=True),
     ParameterSpec("receive_timeout_s", 0.05, "bound on one wait for a frame (how fast the thread sees shutdown), s", 0.001, 1.0, read_only=True),
+    ParameterSpec("send_timeout_s", 0.01, "bound on one send (a full transmit queue fails after it), s", 0.0, 1.0, read_only=True),
     ParameterSpec("receive_buffer_bytes", 4_194_304, "kernel receive buffer asked for on the bus socket, bytes: bursts "
                   "wait there instead of being dropped", 65_536, 268_435_456, read_only=True),
     ParameterSpec("stamp_source", "auto", "frame stamps: receive_time, bus_time (the last BusTime frame) or auto "
                   "(bus_time on sim time, else receive_time)", read_only=True),
     ParameterSpec("gps_position_std_m", 0.36, "GPS position standard deviation reported in NavSatFix covariance, m", 0.0, 100.0),
+    ParameterSpec("fault_injection", "", "tests only: faults injected into the bus's recv/send (core.fault_injection), "
+                  "e.g. recv:error@100x3; empty (the default) for none", read_only=True),
 )
 
 GPS_FIX_STATUS = {0: NavSatStatus.STATUS_NO_FIX, 1: NavSatStatus.STATUS_FIX, 2: NavSatStatus.STATUS_GBAS_FIX,
@@ -106,6 +145,8 @@ SENSOR_TOPICS = {
 
 _HEARTBEAT_PREFIX = "Heartbeat_"
 _SELF_MODULE = "GNC"
+_DEADLINE_TOLERANCE_S = 1e-3
+"""A deadline timer that fires within this of its deadline has reached it (timers tick on whole ns)."""
 _BUS_TIME = "BusTime"
 _GIL_SWITCH_INTERVAL_S = 0.0005
 _CLOCK_MODULE = "CLOCK"
@@ -113,12 +154,17 @@ STAMP_SOURCES = ("auto", "receive_time", "bus_time")
 
 
 class CanBridgeNode(Node):
-    def __init__(self, **node_options: Any) -> None:
+    def __init__(self, *, on_fatal: Callable[[], None] | None = None, **node_options: Any) -> None:
+        """`on_fatal` is called (from the dying thread) when the receive thread dies; main() makes the process
+        stop and exit non-zero, a test checks the report."""
         super().__init__("can_bridge", **node_options)
         p = declare_parameters(self, PARAMETERS)
         self.p = p
+        self.on_fatal = on_fatal
+        self.fatal: str = ""
         self.codec = CanCodec(p["dbc_file"] or None)
         self.bus_config = BusConfig(p["interface"], p["channel"], p["bitrate"])
+        self.fault_plan = FaultPlan.parse(p["fault_injection"]) if p["fault_injection"] else None
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         if p["stamp_source"] not in STAMP_SOURCES:
             raise ValueError(f"parameter stamp_source must be one of {', '.join(STAMP_SOURCES)}; found {p['stamp_source']!r}")
@@ -126,24 +172,42 @@ class CanBridgeNode(Node):
         self.bus_time_ns: int | None = None
         self.bus_stamp: Time | None = None  # the stamp of the frames since the last BusTime frame
         self.bus_time_id = self.codec.frame_id(_BUS_TIME) if _BUS_TIME in self.codec.message_names else -1
+        # The bridge's own frames are stamped mid-step: a fix is always stamped with a step's time (a BusTime),
+        # so the simulator never takes a frame the bridge sent on its own for the answer to a fix.
+        self.own_stamp_offset_ns = (round(0.5 * self.codec.cycle_time_s(_BUS_TIME) * 1e9)
+                                    if self.bus_time_id >= 0 and math.isfinite(self.codec.cycle_time_s(_BUS_TIME)) else 0)
         self.frames_before_bus_time = 0
         self.pending_fix: tuple[DecodedFrame, Time] | None = None
         self.gps_epoch_ns = round(0.5 * self.codec.cycle_time_s("GPS_Position") * 1e9)  # same epoch: within half a cycle
-        low, high = self.codec.signal_range("RudderCommand", "rudder_rate_rad_s")
+        self.command_cycle_s = self.codec.cycle_time_s(RUDDER_COMMAND)
+        if p["centre_time_constant_s"] < self.command_cycle_s:
+            raise ValueError(f"parameter centre_time_constant_s must be at least the command cycle "
+                             f"({self.command_cycle_s:g} s) or the rudder overshoots centre; found {p['centre_time_constant_s']}")
+        low, high = self.codec.signal_range(RUDDER_COMMAND, "rudder_rate_rad_s")
         self.gate = RudderCommandGate(min(-low, high), p["command_timeout_s"], p["command_max_age_s"])
+        self.centring = CentringLaw(p["centre_time_constant_s"], p["centre_rate_max_rad_s"], p["centre_deadband_rad"],
+                                    p["centre_angle_max_age_s"])
+        self.rudder_angle: tuple[float, float] | None = None  # (angle rad, its stamp s on the bridge's clock)
+        self.command_loss = False  # the bridge sends MODE_SAFE on its own
+        self.command_loss_since_s = -math.inf
+        self.wing_gate = WingCommandGate(p["command_max_age_s"])
+        self.wing_sent_mode: WingMode | None = None
         self.lock = threading.Lock()  # the bus handle
+        self.link_lock = threading.Lock()  # the link state machine (a leaf lock: nothing is taken while it is held)
         self.stats_lock = threading.Lock()  # the monitors, shared with the diagnostics timer
-        self.bus: can.BusABC | None = None
-        self.backoff = ReconnectBackoff(p["reconnect_initial_s"], p["reconnect_max_s"])
+        self.bus: Any = None  # a can.BusABC, or a FaultInjectingBus around one
+        self.link = BusLink(LinkConfig(p["reconnect_initial_s"], p["reconnect_max_s"], p["healthy_reset_s"],
+                                       p["errors_to_reopen"], p["bus_off_reopen_s"]))
         self.bus_monitor = BusMonitor()
         self.modules = self._module_monitors()
         self.sender_of = {self.codec.frame_id(name): self.codec.sender(name) for name in self.codec.message_names}
-        self.command_counter = 0
-        self.heartbeat_counter = 0
-        self.sent_frames = 0
+        self.checksummed = {self.codec.frame_id(RUDDER_COMMAND): 7, self.codec.frame_id(WING_COMMAND): 3}
+        self.counters: Counter[str] = Counter()  # rolling counter per frame we send
+        self.tx_last: dict[str, tuple[int, int]] = {}  # frame name -> (counter, checksum) of the last one sent
+        self.tx_frames: Counter[str] = Counter()
+        self.tx_failures: Counter[str] = Counter()
         self.rejected_reported = 0
         self.receive_buffer_bytes: int | None = None
-        self.send_failures = 0
 
         self.fix_pub = self.create_publisher(NavSatFix, "/atlantis/gps/fix", SENSOR_STREAM_QOS)
         self.velocity_pub = self.create_publisher(TwistStamped, "/atlantis/gps/velocity", SENSOR_STREAM_QOS)
@@ -153,7 +217,14 @@ class CanBridgeNode(Node):
             **{name: self.publisher_for(spec) for name, spec in SENSOR_TOPICS.items()},
         }
         self.create_subscription(RudderCommand, "/atlantis/rudder/command", self.on_command, COMMAND_QOS)
-        self.create_timer(self.codec.cycle_time_s(RUDDER_COMMAND), self.on_command_watchdog)
+        self.create_subscription(WingCommand, "/atlantis/wing/command", self.on_wing_command, COMMAND_QOS)
+        # Deadlines, not polls: both are re-armed (reset) at each valid command and fire at last + period.
+        self.deadline_timer = self.create_timer(p["command_timeout_s"], self.on_command_deadline)
+        self.feather_timer = self.create_timer(p["command_loss_feather_s"], self.on_feather_deadline)
+        self.feather_armed_ns = self.get_clock().now().nanoseconds  # 0 on sim time before the first /clock
+        self.safe_timer = self.create_timer(self.command_cycle_s, self.on_safe_cycle)
+        self.safe_timer.cancel()  # runs only while the bridge sends MODE_SAFE on its own
+        self.wing_timer = self.create_timer(self.codec.cycle_time_s(WING_COMMAND), self.on_wing_cycle)
         self.create_timer(self.codec.cycle_time_s(f"{_HEARTBEAT_PREFIX}{_SELF_MODULE}"), self.on_heartbeat)
         self.create_timer(p["diagnostics_period_s"], self.on_diagnostics)
 
@@ -161,9 +232,10 @@ class CanBridgeNode(Node):
         # Two Python threads share the GIL: with the default 5 ms switch interval a command waits up to that long
         # behind a burst of frames; at 0.5 ms the executor thread gets it within a frame or two.
         sys.setswitchinterval(_GIL_SWITCH_INTERVAL_S)
-        self.receiver = threading.Thread(target=self.receive_loop, name="can_receive", daemon=True)
+        self.receiver = threading.Thread(target=self.receive_thread, name="can_receive", daemon=True)
         self.receiver.start()
-        self.get_logger().info(f"CAN bridge on {self.bus_config.describe()} with {self.codec.path.name}")
+        faults = f" (fault injection: {p['fault_injection']})" if self.fault_plan else ""
+        self.get_logger().info(f"CAN bridge on {self.bus_config.describe()} with {self.codec.path.name}{faults}")
 
     def _module_monitors(self) -> dict[str, ModuleMonitor]:
         """A monitor per sending module but ours, from the DBC's cycle times."""
@@ -183,7 +255,7 @@ class CanBridgeNode(Node):
             for name in sorted(rate)
         }
 
-    # --- the bus -----------------------------------------------------------
+    # --- time --------------------------------------------------------------
 
     def now_s(self) -> float:
         """The bridge's time: the bus time when frames are stamped with it (the simulator's clock, exact in
@@ -192,45 +264,67 @@ class CanBridgeNode(Node):
             return self.bus_time_ns / 1e9
         return self.get_clock().now().nanoseconds / 1e9
 
+    def own_stamp_ns(self) -> int:
+        """The stamp of a frame the bridge sends on its own: the time it is sent (mid-step on bus time)."""
+        if self.bus_time_stamps and self.bus_time_ns is not None:
+            return self.bus_time_ns + self.own_stamp_offset_ns
+        return self.get_clock().now().nanoseconds
+
     def clock_started(self) -> bool:
         """False before the first bus time (bus-time stamps) or the first /clock (other sim-time runs)."""
         if self.bus_time_stamps:
             return self.bus_time_ns is not None
         return not self.use_sim_time or self.get_clock().now().nanoseconds > 0
 
-    def ensure_bus(self) -> can.BusABC | None:
+    # --- the bus -----------------------------------------------------------
+
+    def ensure_bus(self) -> Any:
+        """The open bus, opening it when the link's back-off allows; None while it is closed."""
         with self.lock:
             if self.bus is not None:
                 return self.bus
-            if not self.backoff.due(time.monotonic()):
-                return None
+            now = time.monotonic()
+            with self.link_lock:
+                if not self.link.may_open(now):
+                    return None
             try:
-                self.bus = self.bus_config.open()
-                self.receive_buffer_bytes = enlarge_receive_buffer(self.bus, self.p["receive_buffer_bytes"])
-            except (can.CanError, OSError, ValueError) as exc:
-                delay = self.backoff.failed(time.monotonic())
-                self.bus_monitor.state, self.bus_monitor.last_error = "reconnecting", f"open failed: {exc}"
-                self.get_logger().warning(f"cannot open {self.bus_config.describe()}: {exc}; retry in {delay:.2f} s")
+                raw = self.bus_config.open()
+                self.receive_buffer_bytes = enlarge_receive_buffer(raw, self.p["receive_buffer_bytes"])
+            except Exception as exc:  # noqa: BLE001 (any failure to open is a failed attempt, retried with back-off)
+                with self.link_lock:
+                    line = self.link.open_failed(now, f"{type(exc).__name__}: {exc}")
+                self.get_logger().warning(f"{self.bus_config.describe()}: {line}")
                 return None
-            if self.bus_monitor.state != "closed":
-                self.bus_monitor.reconnects += 1
-                self.get_logger().info(f"bus {self.bus_config.describe()} reopened")
-            self.backoff.succeeded()
-            self.bus_monitor.state = "active"
+            with self.link_lock:
+                line = self.link.opened(now)
+            self.bus = FaultInjectingBus(raw, self.fault_plan) if self.fault_plan is not None else raw
+            if line == "bus open":
+                self.get_logger().info(f"{self.bus_config.describe()}: {line}")
+            else:  # the loss's line said it; the back-off reset will say the episode is over
+                self.get_logger().debug(f"{self.bus_config.describe()}: {line}")
             return self.bus
 
     def bus_lost(self, reason: str) -> None:
+        """Close the bus; the link schedules the reopening (one log line per back-off step)."""
         with self.lock:
             bus, self.bus = self.bus, None
-            self.bus_monitor.bus_errors += 1
-            self.bus_monitor.state, self.bus_monitor.last_error = "reconnecting", reason
-            self.backoff.failed(time.monotonic())
+            with self.link_lock:
+                line = self.link.lost(time.monotonic(), reason)
         if bus is not None:
             try:
                 bus.shutdown()
-            except (can.CanError, OSError) as exc:
-                self.get_logger().warning(f"closing the lost bus: {exc}")
-        self.get_logger().error(f"bus {self.bus_config.describe()} lost: {reason}; reopening with back-off")
+            except Exception:  # noqa: BLE001 (a bus that is already gone may fail to close; nothing to do about it)
+                with self.link_lock:
+                    self.link.counts["close_failures"] += 1
+        self.get_logger().error(f"{self.bus_config.describe()}: {line}")
+
+    def receive_thread(self) -> None:
+        """The receive loop; a BaseException that gets through it is reported (ERROR, exit non-zero)."""
+        try:
+            self.receive_loop()
+        except BaseException as exc:  # noqa: BLE001 (the last resort: the node must not stay up deaf)
+            if not self.stopping.is_set():
+                self.receive_thread_died(exc)
 
     def receive_loop(self) -> None:
         timeout = self.p["receive_timeout_s"]
@@ -239,14 +333,48 @@ class CanBridgeNode(Node):
             if bus is None:
                 self.stopping.wait(timeout)
                 continue
+            with self.link_lock:
+                verdict = self.link.tick(time.monotonic())
+                bus_off_s = self.link.bus_off_for_s(time.monotonic())
+            if verdict.action is LinkAction.REOPEN:
+                self.bus_lost(f"bus-off reported and not cleared for {bus_off_s:.2f} s")
+                continue
+            if verdict.log:
+                self.get_logger().info(f"{self.bus_config.describe()}: {verdict.log}")
             try:
                 msg = bus.recv(timeout=timeout)
-            except (can.CanError, OSError, ValueError) as exc:
-                if not self.stopping.is_set():
-                    self.bus_lost(f"receive failed: {exc}")
+            except Exception as exc:  # noqa: BLE001 (any failure of recv is counted; the link decides)
+                if self.stopping.is_set():
+                    break
+                with self.link_lock:
+                    verdict = self.link.receive_error(time.monotonic(), exc)
+                    consecutive = self.link.consecutive_receive_errors
+                if verdict.log:
+                    self.get_logger().error(verdict.log)
+                if verdict.action is LinkAction.REOPEN:
+                    self.bus_lost(f"receive failed {consecutive} times in a row ({type(exc).__name__}: {exc})")
+                else:
+                    self.stopping.wait(timeout)  # a recv that raises at once must not spin; frames wait in the queue
                 continue
-            if msg is not None:
+            if msg is None:
+                continue
+            try:
                 self.handle_frame(msg)
+            except Exception as exc:  # noqa: BLE001 (one frame's handling failed: counted, the next one comes)
+                with self.link_lock:
+                    line = self.link.handler_error(exc, f"0x{msg.arbitration_id:03X}")
+                if line:
+                    self.get_logger().error(line)
+
+    def receive_thread_died(self, exc: BaseException) -> None:
+        self.fatal = f"receive thread died: {type(exc).__name__}: {exc}"
+        self.get_logger().fatal(f"{self.fatal}; no sensor data can be published: reporting ERROR and stopping")
+        try:
+            self.on_diagnostics()
+        except Exception as diag_exc:  # noqa: BLE001 (the report is best effort; the exit below is not)
+            self.get_logger().error(f"diagnostics after the receive thread died failed: {diag_exc}")
+        if self.on_fatal is not None:
+            self.on_fatal()
 
     def frame_stamp(self, msg: can.Message, now: Time) -> Time:
         """The frame's receive timestamp on this node's clock (system time, as ROS time is off sim time)."""
@@ -256,10 +384,17 @@ class CanBridgeNode(Node):
 
     def handle_frame(self, msg: can.Message) -> None:
         """Decode one frame and publish it; count and drop what is bad."""
+        if msg.is_error_frame:  # counted whatever the stamps; never a reason to stop receiving
+            with self.link_lock:
+                self.link.error_frame(time.monotonic(), bus_off=is_bus_off(msg), restarted=is_restarted(msg))
+            with self.stats_lock:
+                self.bus_monitor.frames += 1
+            return
+        with self.link_lock:
+            self.link.frame(time.monotonic())
         stamp: Time | None
         if self.bus_time_stamps:  # the bus time of the last BusTime frame; None before the first
-            if (msg.arbitration_id == self.bus_time_id and not msg.is_error_frame and not msg.is_extended_id
-                    and not msg.is_remote_frame):
+            if msg.arbitration_id == self.bus_time_id and not msg.is_extended_id and not msg.is_remote_frame:
                 self.take_bus_time(msg)
             stamp = self.bus_stamp
         else:
@@ -283,35 +418,41 @@ class CanBridgeNode(Node):
         self.bus_stamp = Time(nanoseconds=self.bus_time_ns, clock_type=self.get_clock().clock_type)
 
     def account(self, msg: can.Message, now_s: float) -> DecodedFrame | None:
-        """Decode and count one frame; the sensor frame to publish, or None."""
+        """Decode and count one (non-error) frame; the sensor frame to publish, or None."""
         monitor = self.bus_monitor
         monitor.frames += 1
-        if msg.is_error_frame:
-            monitor.error_frames += 1
-            if is_bus_off(msg):
-                self.bus_lost("bus-off reported by the controller")
-            return None
         if msg.is_extended_id or msg.is_remote_frame:
             monitor.unknown_ids += 1
             return None
+        sender = self.sender_of.get(msg.arbitration_id, "")
         try:
             frame = self.codec.decode(msg.arbitration_id, bytes(msg.data))
         except UnknownFrameError:
             monitor.unknown_ids += 1
             return None
         except (FrameLengthError, SignalRangeError) as exc:
-            module = self.modules.get(self.sender_of.get(msg.arbitration_id, ""))
-            if module is not None:
-                module.error("wrong_dlc" if isinstance(exc, FrameLengthError) else "out_of_range")
+            kind = "wrong_dlc" if isinstance(exc, FrameLengthError) else "out_of_range"
+            if sender == _SELF_MODULE:
+                monitor.own_id_errors[kind] += 1
+            elif (module := self.modules.get(sender)) is not None:
+                module.error(kind)
+            return None
+        if frame.sender == _SELF_MODULE:  # our ids from elsewhere (another GNC computer, a corrupted echo)
+            monitor.own_id_frames += 1
+            checksum_byte = self.checksummed.get(msg.arbitration_id)
+            data = bytes(msg.data)
+            if checksum_byte is not None and frame_checksum(msg.arbitration_id, data, checksum_byte) != data[checksum_byte]:
+                monitor.own_id_errors["bad_checksum"] += 1
             return None
         module = self.modules.get(frame.sender)
         if module is None:
-            return None  # our own module's frames (another GNC computer) are not sensor data
+            return None
         if frame.name.startswith(_HEARTBEAT_PREFIX):
             module.heartbeat(int(frame.signals["counter"]), now_s, data_module=module.name in self.data_modules)
             return None
         module.frame(now_s)
         return None if frame.name == _BUS_TIME else frame
+
 
     # --- frames -> topics --------------------------------------------------
 
@@ -348,64 +489,194 @@ class CanBridgeNode(Node):
         """Handler of a frame whose signals map one to one onto a message's fields."""
         publisher = self.create_publisher(spec.msg_type, spec.topic, SENSOR_STREAM_QOS if spec.steered_by else SENSOR_QOS)
 
+        record = spec.msg_type is RudderAngle  # the centring law's input
+
         def publish(frame: DecodedFrame, stamp: Time) -> None:
+            if record:
+                self.rudder_angle = (frame.signals["angle_rad"], stamp.nanoseconds / 1e9)
             msg = spec.msg_type(**{field: frame.signals[signal] for field, signal in spec.fields.items()})
             msg.header.stamp, msg.header.frame_id = stamp.to_msg(), spec.frame_id
             publisher.publish(msg)
 
         return publish
 
-    # --- commands -> frames ------------------------------------------------
+    # --- rudder commands -> frames -----------------------------------------
+
+    def centring_rate(self) -> CentringRate:
+        """The centring law on the latest measured rudder angle (rate 0 when it is stale or missing)."""
+        sample = self.rudder_angle
+        if sample is None:
+            return self.centring.rate(None, math.inf)
+        angle_rad, stamp_s = sample
+        return self.centring.rate(angle_rad, self.now_s() - stamp_s)
 
     def on_command(self, msg: RudderCommand) -> None:
         if not self.clock_started():
             self.gate.rejected["clock_not_started"] += 1
             return
         now_s = self.now_s()
-        decision = self.gate.command(msg.rudder_rate_rad_s, msg.mode, stamp_to_ns(msg.header.stamp) / 1e9, now_s)
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        centring = self.centring_rate() if msg.mode == CommandMode.SAFE else None
+        was_safe = self.gate.last is not None and self.gate.last.mode is CommandMode.SAFE and not self.gate.last.own
+        decision = self.gate.command(msg.rudder_rate_rad_s, msg.mode, stamp_ns / 1e9, now_s, centring)
         if decision is None:
             self.get_logger().warning(
                 f"rudder command refused ({msg.rudder_rate_rad_s!r} rad/s, mode {msg.mode}): {dict(self.gate.rejected)}",
                 throttle_duration_sec=1.0,
             )
             return
-        self.send_command(decision, stamp_to_ns(msg.header.stamp))
+        self.deadline_timer.timer_period_ns = round(self.gate.timeout_s * 1e9)
+        self.deadline_timer.reset()
+        self.feather_timer.reset()
+        self.feather_armed_ns = self.get_clock().now().nanoseconds
+        if self.command_loss:
+            self.command_loss = False
+            self.safe_timer.cancel()
+            self.get_logger().info(f"failsafe cleared: valid commands again after {now_s - self.command_loss_since_s:.2f} s")
+            if self.wing_gate.loss_feathered:
+                self.wing_gate.command_back()
+                self.send_wing_if_changed()
+        if decision.mode is CommandMode.SAFE and not was_safe:
+            self.get_logger().info(f"SAFE commanded by the GNC: {decision.reason}")
+        self.send_command(decision, stamp_ns)  # a received command keeps its own stamp: lockstep pairs it with its fix
 
-    def on_command_watchdog(self) -> None:
+    def on_command_deadline(self) -> None:
+        """`command_timeout_s` after the last valid command (or the start): the bridge takes over."""
+        if not self.clock_started():
+            return  # re-fires a period later; before the clock runs there is no time to stamp a frame with
+        remaining_s = self.gate.last_valid_s + self.gate.timeout_s - self.now_s()
+        if remaining_s > _DEADLINE_TOLERANCE_S:
+            # The timer runs on this node's clock, which on sim time follows /clock and may lag the bus time by
+            # up to a /clock period: it fired early by that lag. The deadline is the bus time's; wait out the rest.
+            self.deadline_timer.timer_period_ns = round(remaining_s * 1e9)
+            self.deadline_timer.reset()
+            return
+        self.deadline_timer.cancel()
+        self.deadline_timer.timer_period_ns = round(self.gate.timeout_s * 1e9)
+        self.command_loss, self.command_loss_since_s = True, self.now_s()
+        decision = self.gate.safe(self.now_s(), self.centring_rate())
+        self.get_logger().warning(f"failsafe COMMAND_LOSS: MODE_SAFE from the bridge: {decision.reason}")
+        self.send_command(decision, self.own_stamp_ns())
+        self.safe_timer.reset()
+
+    def on_safe_cycle(self) -> None:
+        """While commands are lost: a MODE_SAFE frame per command cycle at the centring rate of the latest angle."""
+        if not self.command_loss:
+            self.safe_timer.cancel()
+            return
+        self.send_command(self.gate.safe(self.now_s(), self.centring_rate()), self.own_stamp_ns())
+
+    def on_feather_deadline(self) -> None:
+        """`command_loss_feather_s` after the last valid rudder command: feather the wing."""
         if not self.clock_started():
             return
-        now_s = self.now_s()
-        if self.gate.expired(now_s):
-            decision = self.gate.safe(now_s)
-            self.get_logger().warning(f"sending the safe command (hold): {decision.reason}", throttle_duration_sec=5.0)
-            self.send_command(decision, round(now_s * 1e9))
+        if self.feather_armed_ns == 0:  # armed before sim time started: the clock's jump is no loss; count from now
+            self.feather_armed_ns = self.get_clock().now().nanoseconds
+            self.feather_timer.reset()
+            return
+        self.feather_timer.cancel()
+        since = self.now_s() - self.gate.last_valid_s
+        reason = ("no valid rudder command yet" if not math.isfinite(since)
+                  else f"no valid rudder command for {since:.2f} s")
+        self.wing_gate.command_lost(reason)
+        self.get_logger().warning(f"failsafe COMMAND_LOSS: feathering the wing: {reason}")
+        self.send_wing_if_changed()
 
     def send_command(self, decision: GateDecision, measurement_stamp_ns: int) -> None:
-        self.command_counter = (self.command_counter + 1) % 256
-        self.send_frame(RUDDER_COMMAND, *rudder_command_frame(
-            self.codec, rudder_rate_rad_s=decision.rudder_rate_rad_s, mode=int(decision.mode),
-            counter=self.command_counter, measurement_stamp_ns=measurement_stamp_ns))
+        def build(counter: int) -> tuple[int, bytes]:
+            return rudder_command_frame(self.codec, rudder_rate_rad_s=decision.rudder_rate_rad_s, mode=int(decision.mode),
+                                        counter=counter, measurement_stamp_ns=measurement_stamp_ns)
+
+        self.send_counted(RUDDER_COMMAND, build, checksum_byte=7)
+
+    # --- wing commands -> frames -------------------------------------------
+
+    def on_wing_command(self, msg: WingCommand) -> None:
+        if not self.clock_started():
+            self.wing_gate.rejected["clock_not_started"] += 1
+            return
+        mode = self.wing_gate.command(msg.mode, stamp_to_ns(msg.header.stamp) / 1e9, self.now_s(), msg.reason)
+        if mode is None:
+            self.get_logger().warning(f"wing command refused (mode {msg.mode}): {dict(self.wing_gate.rejected)}",
+                                      throttle_duration_sec=1.0)
+            return
+        self.send_wing_if_changed()
+
+    def send_wing_if_changed(self) -> None:
+        if self.wing_gate.mode is not self.wing_sent_mode:
+            self.get_logger().info(f"wing: {self.wing_gate.mode.name} ({self.wing_gate.reason})")
+            self.send_wing()
+            self.wing_timer.reset()  # the 1 s cycle goes on from the change
+
+    def on_wing_cycle(self) -> None:
+        self.send_wing()
+
+    def send_wing(self) -> None:
+        mode = self.wing_gate.mode
+        if self.send_counted(WING_COMMAND, lambda counter: wing_command_frame(self.codec, mode=int(mode), counter=counter),
+                             checksum_byte=3):
+            self.wing_sent_mode = mode
+
+    # --- sending -----------------------------------------------------------
 
     def on_heartbeat(self) -> None:
-        self.heartbeat_counter = (self.heartbeat_counter + 1) % 256
-        self.send(f"{_HEARTBEAT_PREFIX}{_SELF_MODULE}", {"counter": self.heartbeat_counter, "status": 0})
+        name = f"{_HEARTBEAT_PREFIX}{_SELF_MODULE}"
+        self.send_counted(name, lambda counter: self.codec.encode(name, {"counter": counter, "status": 0}))
 
-    def send(self, name: str, values: dict[str, float]) -> None:
-        self.send_frame(name, *self.codec.encode(name, values))
+    def send_counted(self, name: str, build: Callable[[int], tuple[int, bytes]], *, checksum_byte: int | None = None) -> bool:
+        """Build frame `name` with the next value of its rolling counter and send it; False when it did not go out.
 
-    def send_frame(self, name: str, frame_id: int, data: bytes) -> None:
+        Any exception, in building or sending, is counted (and logged the first time); the bus is reopened only
+        when the link says the interface is down.
+        """
+        counter = (self.counters[name] + 1) % 256
+        self.counters[name] = counter
+        try:
+            frame_id, data = build(counter)
+        except Exception as exc:  # noqa: BLE001 (a frame that cannot be built is not sent, and said)
+            self.tx_failures[f"{name}_build"] += 1
+            with self.link_lock:
+                line = self.link.handler_error(exc, f"building {name}")
+            if line:
+                self.get_logger().error(line)
+            return False
+        self.tx_last[name] = (counter, data[checksum_byte] if checksum_byte is not None else -1)
+        return self.send_frame(name, frame_id, data)
+
+    def send_frame(self, name: str, frame_id: int, data: bytes) -> bool:
         bus = self.ensure_bus()
         if bus is None:
-            self.send_failures += 1
-            return
+            self.tx_failures[name] += 1
+            with self.link_lock:
+                self.link.counts["send_bus_closed"] += 1
+            return False
         try:
-            bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False), timeout=0.01)
-            self.sent_frames += 1
-        except (can.CanError, OSError, ValueError) as exc:
-            self.send_failures += 1
-            self.bus_lost(f"send of {name} failed: {exc}")
+            bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False), timeout=self.p["send_timeout_s"])
+        except Exception as exc:  # noqa: BLE001 (a failed send never takes the receive side down)
+            self.tx_failures[name] += 1
+            with self.link_lock:
+                verdict = self.link.send_error(time.monotonic(), exc, name)
+                consecutive = self.link.consecutive_send_down
+            if verdict.log:
+                self.get_logger().error(verdict.log)
+            if verdict.action is LinkAction.REOPEN:
+                self.bus_lost(f"send failed {consecutive} times in a row with the interface down ({exc})")
+            return False
+        with self.link_lock:
+            self.link.sent(time.monotonic())
+        self.tx_frames[name] += 1
+        return True
 
     # --- diagnostics -------------------------------------------------------
+
+    def failsafe(self) -> tuple[str, str]:
+        """(failsafe, why): none, commanded_safe (the GNC sent MODE_SAFE) or command_loss (the bridge's own)."""
+        last = self.gate.last
+        if self.command_loss and last is not None:
+            return "command_loss", last.reason
+        if last is not None and last.mode is CommandMode.SAFE:
+            return "commanded_safe", last.reason
+        return "none", ""
 
     def on_diagnostics(self) -> None:
         now_s = self.now_s()
@@ -413,6 +684,10 @@ class CanBridgeNode(Node):
         array.header.stamp = self.get_clock().now().to_msg()
         with self.stats_lock:
             healths = [module.health(now_s) for module in self.modules.values()]
+            b = self.bus_monitor
+            bus_counts = dict(frames=b.frames, unknown_ids=b.unknown_ids, own_id_frames=b.own_id_frames,
+                              own_id_errors=sum(b.own_id_errors.values()),
+                              **{f"own_id_errors_{k}": v for k, v in sorted(b.own_id_errors.items())})
         for h in healths:
             array.status.append(_status(
                 f"can_bridge: {h.name}", h.level, h.message, f"can:{h.name}",
@@ -421,31 +696,83 @@ class CanBridgeNode(Node):
                 **{f"errors_{k}": v for k, v in h.errors.items()},
                 heartbeat_counter=h.heartbeat_counter, heartbeat_frozen=h.heartbeat_frozen,
             ))
-        b = self.bus_monitor
-        array.status.append(_status(
-            "can_bridge: bus", b.level(), b.state if not b.last_error else f"{b.state} (last error: {b.last_error})",
-            self.bus_config.describe(), state=b.state, frames=b.frames, unknown_ids=b.unknown_ids,
-            error_frames=b.error_frames, bus_errors=b.bus_errors, reconnects=b.reconnects,
-            sent_frames=self.sent_frames, send_failures=self.send_failures,
-            stamps="bus_time" if self.bus_time_stamps else "receive_time", receive_buffer_bytes=self.receive_buffer_bytes,
-            frames_before_bus_time=self.frames_before_bus_time,
-        ))
-        g = self.gate
-        safe = g.last is not None and g.last.safe
-        rejected = sum(g.rejected.values())
-        level = Level.WARN if safe or rejected > self.rejected_reported else Level.OK
-        self.rejected_reported = rejected
-        message = f"SAFE COMMAND (hold): {g.last.reason}" if (safe and g.last) else "commands flowing"
-        array.status.append(_status(
-            "can_bridge: rudder command", level, message, "can:RUDDER_ACTUATOR",
-            safe_hold=safe, safe_sent=g.safe_sent, clamped=g.clamped,
-            last_valid_age_s=f"{now_s - g.last_valid_s:.3f}", **{f"rejected_{k}": v for k, v in g.rejected.items()},
-        ))
+        array.status.append(self.bus_status(bus_counts))
+        array.status.append(self.rudder_status(now_s))
+        array.status.append(self.wing_status())
         self.diagnostics_pub.publish(array)
 
+    def bus_status(self, bus_counts: dict[str, int]) -> DiagnosticStatus:
+        with self.link_lock:
+            link = self.link
+            counts = dict(link.counts)
+            state, step, last_error = link.state, link.step, link.last_error
+            bus_off_s = link.bus_off_for_s(time.monotonic())
+        alive = self.receiver.is_alive() or self.stopping.is_set()
+        problems = sum(v for k, v in counts.items() if k.startswith(("receive_", "send_", "handler_", "error_frames")))
+        if self.fatal or not alive:
+            level, message = Level.ERROR, self.fatal or "receive thread not running"
+        elif state is not LinkState.ACTIVE:
+            level, message = Level.ERROR, f"{state.value} (last error: {last_error})"
+        elif bus_off_s > 0:
+            level, message = Level.ERROR, f"bus-off for {bus_off_s:.2f} s"
+        elif problems or bus_counts["unknown_ids"] or bus_counts["own_id_errors"] or counts.get("bus_errors"):
+            level = Level.WARN
+            message = f"active (last error: {last_error})" if last_error else "active, with errors counted"
+        else:
+            level, message = Level.OK, "active"
+        return _status(
+            "can_bridge: bus", level, message, self.bus_config.describe(), state=state.value,
+            receive_thread_alive=self.receiver.is_alive(), backoff_step=step, **bus_counts,
+            error_frames=counts.get("error_frames", 0), bus_off_frames=counts.get("bus_off_frames", 0),
+            restarted_frames=counts.get("restarted_frames", 0), bus_errors=counts.get("bus_errors", 0),
+            reconnects=counts.get("reconnects", 0), sent_frames=sum(self.tx_frames.values()),
+            send_failures=sum(self.tx_failures.values()),
+            **{k: v for k, v in sorted(counts.items()) if k.startswith(("receive_", "send_", "handler_", "open_", "backoff_",
+                                                                          "close_", "bus_off_cleared"))},
+            stamps="bus_time" if self.bus_time_stamps else "receive_time", receive_buffer_bytes=self.receive_buffer_bytes,
+            frames_before_bus_time=self.frames_before_bus_time,
+            **({f"injected_{k}": v for k, v in self.fault_plan.injected.items()} if self.fault_plan else {}),
+        )
+
+    def rudder_status(self, now_s: float) -> DiagnosticStatus:
+        g = self.gate
+        failsafe, why = self.failsafe()
+        rejected = sum(g.rejected.values())
+        level = Level.WARN if failsafe == "command_loss" or rejected > self.rejected_reported else Level.OK
+        self.rejected_reported = rejected
+        if failsafe == "command_loss":
+            message = f"FAILSAFE command_loss: MODE_SAFE from the bridge: {why}"
+        elif failsafe == "commanded_safe":
+            message = f"SAFE (commanded by the GNC): {why}"
+        else:
+            message = "commands flowing"
+        counter, checksum = self.tx_last.get(RUDDER_COMMAND, (-1, -1))
+        return _status(
+            "can_bridge: rudder command", level, message, "can:RUDDER_ACTUATOR",
+            failsafe=failsafe, failsafe_reason=why, safe_active=failsafe != "none", safe_sent=g.safe_sent,
+            commanded_safe=g.commanded_safe, clamped=g.clamped, last_valid_age_s=f"{now_s - g.last_valid_s:.3f}",
+            tx_frames=self.tx_frames[RUDDER_COMMAND], tx_failures=self.tx_failures[RUDDER_COMMAND],
+            tx_counter=counter, tx_checksum=f"0x{checksum:02X}" if checksum >= 0 else "none",
+            **{f"rejected_{k}": v for k, v in g.rejected.items()},
+        )
+
+    def wing_status(self) -> DiagnosticStatus:
+        w = self.wing_gate
+        level = Level.WARN if w.loss_feathered else Level.OK
+        counter, checksum = self.tx_last.get(WING_COMMAND, (-1, -1))
+        return _status(
+            "can_bridge: wing command", level, f"{w.mode.name}: {w.reason}", "can:WING",
+            mode=w.mode.name, failsafe="command_loss" if w.loss_feathered else "none", accepted=w.accepted,
+            tx_frames=self.tx_frames[WING_COMMAND], tx_failures=self.tx_failures[WING_COMMAND],
+            tx_counter=counter, tx_checksum=f"0x{checksum:02X}" if checksum >= 0 else "none",
+            **{f"rejected_{k}": v for k, v in w.rejected.items()},
+        )
+
     def on_shutdown(self) -> None:
-        now_s = self.now_s()
-        self.send_command(self.gate.safe(now_s), round(now_s * 1e9))
+        """The safe commands: MODE_SAFE (centring) and a feathered wing (its own contract would after 3 s)."""
+        self.send_command(self.gate.safe(self.now_s(), self.centring_rate()), self.own_stamp_ns())
+        self.wing_gate.command_lost("the bridge is shutting down")
+        self.send_wing()
 
     def destroy_node(self) -> None:
         self.stopping.set()
@@ -464,7 +791,19 @@ def _status(name: str, level: Level, message: str, hardware_id: str, **values: o
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(CanBridgeNode, args)
+    """Run the bridge; exit 1 when its receive thread died (the node stops itself, sending its safe commands)."""
+    made: list[CanBridgeNode] = []
+
+    def factory() -> CanBridgeNode:
+        node = CanBridgeNode(on_fatal=lambda: os.kill(os.getpid(), signal.SIGTERM))  # run_node's clean stop
+        made.append(node)
+        return node
+
+    code = run_node(factory, args)
+    if code == 0 and made and made[0].fatal:
+        print(f"error: {made[0].fatal}", file=sys.stderr, flush=True)
+        return 1
+    return code
 
 
 if __name__ == "__main__":

@@ -19,22 +19,54 @@ from __future__ import annotations
 
 import math
 import os
+import sqlite3
+import struct
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.errors import ReaderError
+from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from .errors import BagError
+from .contract import GNC_PERIOD_S
+from .errors import BagCorruptError, BagError, MissingTopicError
+from .files import one_line
 from .normalization import SpeedNormalization
 from .records import IoRecord
 
-__all__ = ["atlantis_typestore", "msg_directory", "PassOptions", "read_passes", "TRACK_ERROR_TOPIC", "COMMAND_TOPIC"]
+__all__ = ["atlantis_typestore", "msg_directory", "PassOptions", "read_passes", "read_messages", "BagMessages",
+           "TRACK_ERROR_TOPIC", "COMMAND_TOPIC"]
+
+
+def _storage_errors() -> tuple[type[BaseException], ...]:
+    """What rosbags' readers raise on a damaged storage file, beside ReaderError: the sqlite3 driver's errors
+    (apsw's, e.g. CorruptError for a flipped byte), the deserializer's, the decompressors'."""
+    errors: list[type[BaseException]] = [ReaderError, SerdeError, OSError, EOFError, KeyError, ValueError, IndexError,
+                                         TypeError, OverflowError, struct.error, sqlite3.Error, MemoryError,
+                                         RecursionError]
+    try:
+        import apsw
+
+        errors.append(apsw.Error)
+    except ImportError:
+        pass
+    try:
+        from backports import zstd  # type: ignore[import-not-found]
+
+        errors.append(zstd.ZstdError)
+    except ImportError:
+        pass
+    errors.append(RuntimeError)  # lz4.frame's decompression errors
+    return tuple(errors)
+
+
+_STORAGE_ERRORS = _storage_errors()
 
 TRACK_ERROR_TOPIC = "/atlantis/track_error"
 COMMAND_TOPIC = "/atlantis/rudder/command"
@@ -81,7 +113,7 @@ class PassOptions:
     """
 
     normalization: SpeedNormalization = SpeedNormalization()
-    gnc_period_s: float = 0.2
+    gnc_period_s: float = GNC_PERIOD_S
     settle_s: float = 5.0
     min_pass_s: float = 30.0
     max_gap_s: float = 1.0
@@ -116,38 +148,94 @@ def read_passes(
     return records
 
 
-def _read_bag(path: Path, store: Typestore, progress: Progress | None) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class BagMessages:
+    """The messages of the topics asked for, in the bag's order: topic -> [(log time ns, message)]."""
+
+    path: Path
+    messages: dict[str, list[tuple[int, Any]]] = field(default_factory=dict)
+    topics: tuple[str, ...] = ()
+    """Every topic the bag has."""
+
+
+def _check_layout(path: Path) -> None:
+    """BagCorruptError with what is wrong when `path` is not a closed rosbag2 bag directory (before rosbags)."""
     if not path.exists():
         raise BagError(f"{path}: no such bag")
+    if not path.is_dir():
+        raise BagCorruptError(f"{path}: a rosbag2 bag is a directory with metadata.yaml; found a file")
+    metadata = path / "metadata.yaml"
+    if not metadata.is_file():
+        raise BagCorruptError(f"{path}: no metadata.yaml, so not a closed rosbag2 bag (a recorder stopped before "
+                              "it closed the bag leaves none)")
+    try:
+        data = yaml.safe_load(metadata.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise BagCorruptError(f"{path}: metadata.yaml is not valid YAML: {one_line(exc)}") from exc
+    except OSError as exc:
+        raise BagCorruptError(f"{path}: cannot read metadata.yaml: {exc.strerror or exc}") from exc
+    if not isinstance(data, dict) or not isinstance(data.get("rosbag2_bagfile_information"), dict):
+        raise BagCorruptError(f"{path}: metadata.yaml must be a mapping with rosbag2_bagfile_information; "
+                              f"found {type(data).__name__}")
+
+
+def read_messages(path: str | os.PathLike[str], topics: Sequence[str], *, typestore: Typestore,
+                  required: Sequence[str] | None = None, progress: Progress | None = None) -> BagMessages:
+    """Deserialize every message of `topics` in one bag; every failure is a BagError naming the bag.
+
+    Raises
+    ------
+    BagError
+        No such bag.
+    MissingTopicError
+        A topic of `required` (default: all of `topics`) absent, or without messages.
+    BagCorruptError
+        No or bad metadata.yaml, a truncated or damaged storage file (MCAP or sqlite3), a message that
+        does not deserialize.
+    """
+    path = Path(path)
+    required = tuple(topics if required is None else required)
+    _check_layout(path)
+    found: dict[str, list[tuple[int, Any]]] = {t: [] for t in topics}
     try:
         with Reader(path) as reader:
             by_topic = {c.topic: c for c in reader.connections}
-            missing = [t for t in (TRACK_ERROR_TOPIC, COMMAND_TOPIC) if t not in by_topic]
+            missing = [t for t in required if t not in by_topic]
             if missing:
-                raise BagError(f"{path}: missing topics {missing}; the bag has {sorted(by_topic)}")
+                raise MissingTopicError(f"{path}: missing topics {missing}; the bag has {sorted(by_topic)}")
             start, span = reader.start_time, max(reader.duration, 1)
-            errors: list[tuple[float, ...]] = []
-            commands: list[tuple[float, ...]] = []
-            wanted = [by_topic[TRACK_ERROR_TOPIC], by_topic[COMMAND_TOPIC]]
+            wanted = [c for c in reader.connections if c.topic in found]
             for i, (connection, timestamp, raw) in enumerate(reader.messages(connections=wanted)):
-                msg: Any = store.deserialize_cdr(raw, connection.msgtype)
-                stamp_ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-                if connection.topic == TRACK_ERROR_TOPIC:
-                    errors.append((stamp_ns, msg.line_id, float(msg.valid), msg.phase, msg.cross_track_m,
-                                   msg.azimuth_error_rad, msg.rudder_angle_rad, msg.speed_mps))
-                else:
-                    commands.append((stamp_ns, msg.mode, msg.rudder_rate_rad_s))
+                found[connection.topic].append((timestamp, typestore.deserialize_cdr(raw, connection.msgtype)))
                 if progress is not None and i % 2000 == 0:
                     progress(path.name, (timestamp - start) / span)
     except BagError:
         raise
-    except (ReaderError, OSError, KeyError, ValueError, IndexError, TypeError) as exc:
-        raise BagError(f"{path}: cannot read the bag ({type(exc).__name__}: {exc})") from exc
-    for topic, rows in ((TRACK_ERROR_TOPIC, errors), (COMMAND_TOPIC, commands)):
-        if not rows:
-            raise BagError(f"{path}: no messages on {topic}")
+    except _STORAGE_ERRORS as exc:
+        raise BagCorruptError(f"{path}: cannot read the bag, damaged or truncated "
+                              f"({type(exc).__name__}: {one_line(exc)})") from exc
+    for topic in required:
+        if not found[topic]:
+            raise MissingTopicError(f"{path}: no messages on {topic}")
     if progress is not None:
         progress(path.name, 1.0)
+    return BagMessages(path, found, tuple(sorted(by_topic)))
+
+
+def stamp_ns(msg: Any) -> int:
+    """A message's header stamp, ns."""
+    return int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec)
+
+
+def _read_bag(path: Path, store: Typestore, progress: Progress | None) -> tuple[np.ndarray, np.ndarray]:
+    bag = read_messages(path, (TRACK_ERROR_TOPIC, COMMAND_TOPIC), typestore=store, progress=progress)
+    try:
+        errors = [(stamp_ns(m), m.line_id, float(m.valid), m.phase, m.cross_track_m, m.azimuth_error_rad,
+                   m.rudder_angle_rad, m.speed_mps) for _, m in bag.messages[TRACK_ERROR_TOPIC]]
+        commands = [(stamp_ns(m), m.mode, m.rudder_rate_rad_s) for _, m in bag.messages[COMMAND_TOPIC]]
+    except AttributeError as exc:
+        raise BagCorruptError(f"{path}: a message on {TRACK_ERROR_TOPIC} or {COMMAND_TOPIC} is not of the "
+                              f"atlantis_msgs type: {exc}") from exc
     return np.array(errors, dtype=float).reshape(-1, 8), np.array(commands, dtype=float).reshape(-1, 3)
 
 

@@ -11,6 +11,11 @@ __all__ = [
     "ShapeError",
     "NonFiniteError",
     "ModelFileError",
+    "FileTooLargeError",
+    "SampleTimeError",
+    "SpeedFloorError",
+    "WeightsError",
+    "RateLimitError",
     "IdentificationError",
     "InsufficientDataError",
     "RankDeficientError",
@@ -18,6 +23,8 @@ __all__ = [
     "DesignError",
     "GeometryError",
     "BagError",
+    "BagCorruptError",
+    "MissingTopicError",
 ]
 
 
@@ -34,7 +41,30 @@ class NonFiniteError(AtlantisGncError, ValueError):
 
 
 class ModelFileError(AtlantisGncError, ValueError):
-    """A model or controller file cannot be read, or fails its checks on load."""
+    """A model or controller file cannot be read, or fails its checks on load.
+
+    Every file error below derives from it: the nodes and tools catch this one.
+    """
+
+
+class FileTooLargeError(ModelFileError):
+    """A file larger than the size limit, refused before it is parsed."""
+
+
+class SampleTimeError(ModelFileError):
+    """A model or controller whose sample time is not the GNC period."""
+
+
+class SpeedFloorError(ModelFileError):
+    """A speed floor of the normalization that is not a finite positive speed."""
+
+
+class WeightsError(ModelFileError):
+    """A controller file's Bryson weights that are not what the design needs."""
+
+
+class RateLimitError(ModelFileError):
+    """A rudder-rate limit that is not positive, or beyond the actuator's."""
 
 
 class IdentificationError(AtlantisGncError, ValueError):
@@ -63,3 +93,11 @@ class GeometryError(AtlantisGncError, ValueError):
 
 class BagError(AtlantisGncError, ValueError):
     """A bag that cannot be read, lacks a topic, or holds too little usable data."""
+
+
+class BagCorruptError(BagError):
+    """A bag whose metadata or storage file is damaged (truncated, flipped bytes, not YAML, missing)."""
+
+
+class MissingTopicError(BagError):
+    """A bag without a topic the tool needs, or with no message on it."""

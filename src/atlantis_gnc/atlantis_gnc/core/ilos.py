@@ -32,19 +32,24 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from .errors import DesignError
-from .guidance import wrap_angle
+from .guidance import Phase, wrap_angle
 from .kinematic import GNC_PERIOD_S, PAPER_LEVER_M
+from .turns import turn_rate_command
 
-__all__ = ["IlosParameters", "IlosController", "IlosTrackError"]
+__all__ = ["IlosParameters", "IlosController", "IlosTrackError", "IlosInput", "IlosDecision", "IlosLoop"]
 
 
 class IlosTrackError(Protocol):
     """What ILOS reads of a track error (guidance.TrackError or atlantis_msgs/TrackError)."""
 
-    cross_track_m: float
-    azimuth_error_rad: float
-    rudder_angle_rad: float
-    speed_mps: float
+    @property
+    def cross_track_m(self) -> float: ...
+    @property
+    def azimuth_error_rad(self) -> float: ...
+    @property
+    def rudder_angle_rad(self) -> float: ...
+    @property
+    def speed_mps(self) -> float: ...
 
 
 @dataclass(frozen=True)
@@ -133,3 +138,83 @@ class IlosController:
         s = y + p.integral_gain * self.integral_m
         self.integral_m += p.dt_s * delta_m * y / (delta_m**2 + s * s)     # ILOS integral (Euler)
         return command
+
+
+@dataclass(frozen=True)
+class IlosInput:
+    """One track error as the ILOS loop reads it (guidance.Phase values; stamp in ns)."""
+
+    stamp_ns: int
+    valid: bool
+    phase: int
+    line_id: int
+    cross_track_m: float
+    azimuth_error_rad: float
+    rudder_angle_rad: float
+    speed_mps: float
+    turn_direction: float = 0.0
+
+
+@dataclass(frozen=True)
+class IlosDecision:
+    """The command for one track error: rate (rad/s), what kind (``control``, ``turn``, ``safe``) and why."""
+
+    stamp_ns: int
+    rudder_rate_rad_s: float
+    kind: str
+    message: str
+    saturated: bool = False
+
+
+class IlosLoop:
+    """ILOS as a drop-in for the LQG's loop in the simulated graph: one decision per new track-error stamp.
+
+    Tracking: :class:`IlosController`; turning: the same open-loop turn as the
+    LQG (``core.turns``), the ILOS state reset at its end and at each new
+    line; done, invalid or non-finite: the safe command (the rudder to centre).
+    A stamp not newer than the last one gets None (the caller answers a repeat
+    with its last command).
+    """
+
+    def __init__(self, params: IlosParameters = IlosParameters(), *, turn_rudder_angle_rad: float = math.radians(15.0),
+                 cross_track_limit_m: float = 5.0) -> None:
+        if not (math.isfinite(cross_track_limit_m) and cross_track_limit_m > 0):
+            raise DesignError(f"cross_track_limit_m must be finite and positive; found {cross_track_limit_m!r}")
+        self.controller = IlosController(params)
+        self.turn_rudder_angle_rad = turn_rudder_angle_rad
+        self.cross_track_limit_m = cross_track_limit_m
+        self.last_stamp_ns: int | None = None
+        self.line_id = -1
+        self.tracking = False
+
+    def step(self, e: IlosInput) -> IlosDecision | None:
+        if self.last_stamp_ns is not None and e.stamp_ns <= self.last_stamp_ns:
+            return None
+        self.last_stamp_ns = e.stamp_ns
+        p = self.controller.params
+        if not e.valid or e.phase == Phase.DONE:
+            self.tracking = False
+            return IlosDecision(e.stamp_ns, 0.0, "safe", "mission done or none given" if e.valid else "track error invalid")
+        if e.phase == Phase.TURNING:
+            self.tracking = False
+            rate = turn_rate_command(rudder_angle_rad=e.rudder_angle_rad, target_rad=e.turn_direction * self.turn_rudder_angle_rad,
+                                     dt_s=p.dt_s, limit_rad_s=p.rudder_rate_limit_rad_s)
+            return IlosDecision(e.stamp_ns, rate, "turn", "open-loop turn", abs(rate) >= p.rudder_rate_limit_rad_s)
+        if not self.tracking or e.line_id != self.line_id:
+            self.controller.reset()
+            self.tracking, self.line_id = True, e.line_id
+        values = (e.cross_track_m, e.azimuth_error_rad, e.rudder_angle_rad, e.speed_mps)
+        if not all(math.isfinite(v) for v in values):  # before the clip: min/max would turn a NaN into the limit
+            self.tracking = False
+            return IlosDecision(e.stamp_ns, 0.0, "safe", "track error has non-finite values")
+        clipped = max(-self.cross_track_limit_m, min(self.cross_track_limit_m, e.cross_track_m))
+        rate = self.controller.step(_Error(clipped, *values[1:]))
+        return IlosDecision(e.stamp_ns, rate, "control", "ILOS", abs(rate) >= p.rudder_rate_limit_rad_s - 1e-12)
+
+
+@dataclass(frozen=True)
+class _Error:
+    cross_track_m: float
+    azimuth_error_rad: float
+    rudder_angle_rad: float
+    speed_mps: float

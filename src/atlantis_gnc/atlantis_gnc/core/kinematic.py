@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from .contract import GNC_PERIOD_S
 from .normalization import Normalization
 from .statespace import StateSpaceModel
 
@@ -22,8 +23,6 @@ __all__ = ["kinematic_model", "normalized_kinematic_model", "discretize", "PAPER
 
 PAPER_LEVER_M = 3.62
 """Rudder lever L of the Atlantis, m (paper section 3)."""
-GNC_PERIOD_S = 0.2
-"""Period of the GNC computer, s (5 Hz)."""
 
 _STATES = ("cross_track", "azimuth_error", "rudder_angle")
 _INPUTS = ("rudder_rate",)

@@ -18,8 +18,10 @@ dynamics A_a + G_a C_a):
 With no augmentation A_a, B_a, C_a, G_a, K_a are the identified A, B, C, G and
 the LQR's K. With disturbance states (:mod:`.disturbance`) x_hat = [x; d] and
 K_a = [K, K_d]. Anti-windup: while the command saturates, or the caller says
-the loop holds (``step(y, hold=True)``), the disturbance estimates are not
-updated (conditional integration; the base states then take the identified
+the loop holds (``step(y, hold=True)``), or the measured rudder sits at its
+angle stops, the disturbance estimates are not updated, and LqgController.step
+keeps them frozen for the augmentation's settle_steps after such a step; each
+update is bounded by its step_limit (conditional integration; the base states then take the identified
 G alone, M_0 = -A^-1 G in the current form, so the prior still obeys eq. 31);
 they are always clamped to the augmentation's limits, and predict() keeps
 them as they are.
@@ -46,16 +48,35 @@ import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from .contract import ACTUATOR_RUDDER_RATE_LIMIT_RAD_S, GNC_PERIOD_S
 from .disturbance import Augmentation, DisturbanceSpec, augment
-from .errors import AtlantisGncError, DesignError, ModelFileError, NonFiniteError, ShapeError
-from .files import read_versioned_yaml, require_keys, write_versioned_yaml, yaml_safe
+from .errors import (
+    AtlantisGncError,
+    DesignError,
+    ModelFileError,
+    NonFiniteError,
+    RateLimitError,
+    ShapeError,
+    WeightsError,
+)
+from .files import (
+    read_versioned_yaml,
+    require_keys,
+    require_matrix_size,
+    require_number,
+    write_versioned_yaml,
+    yaml_safe,
+)
 from .lqr import BrysonWeights, design_lqr, is_stable
 from .shapes import FloatArray, as_matrix, as_vector
 from .statespace import StateSpaceModel
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = [
     "ControllerKind",
@@ -76,11 +97,6 @@ __all__ = [
     "ACTUATOR_RUDDER_RATE_LIMIT_RAD_S",
 ]
 
-ACTUATOR_RUDDER_RATE_LIMIT_RAD_S = 0.4364
-"""Largest rudder rate the actuator accepts, rad/s: the range of signal
-rudder_rate_rad_s of message 512 (the rudder command) in the CAN database,
-src/atlantis_can_bridge/atlantis_can_bridge/data/atlantis.dbc ([-0.4364|0.4364]),
-i.e. 25 deg/s. A controller file asking for more is refused."""
 
 
 class TrackErrorValues(Protocol):
@@ -182,6 +198,67 @@ class ControllerDesign:
             if self.augmentation is not None or self.form is not EstimatorForm.PREDICTOR:
                 raise DesignError("a kinematic LQR has no estimator: no augmentation, form predictor")
 
+    # ------------------------------------------------------------ python-control
+    def to_control(self) -> control.StateSpace:
+        """The compensator from the model's outputs y (q, model units) to the unsaturated command u (rad/s).
+
+        A discrete StateSpace at dt_s (:func:`.margins.controller_system`: either estimator form, with the
+        disturbance states; the kinematic LQR is the static gain u = -K y), inputs named as the model's
+        outputs and the output as its input. It carries the sign: u = C(z) y, so the loop with the plant
+        is positive feedback (:meth:`loop_to_control`).
+        """
+        import control
+
+        from .margins import controller_system
+
+        c = controller_system(self)
+        return control.ss(c.A, c.B, c.C, c.D, c.dt, inputs=list(self.model.output_names),
+                          outputs=list(self.model.input_names), name="atlantis_controller")
+
+    def loop_to_control(self) -> control.StateSpace:
+        """The closed loop of the model and the compensator, without saturation: input r added to the
+        command (u = C(z) y + r), outputs y. Its poles are those of A - B K and of the estimator
+        A_a + G_a C_a (the separation principle); the disturbance modes of an augmentation are not in the
+        plant, so they appear only as estimator poles."""
+        import control
+
+        plant = self.model.to_control()
+        loop = control.feedback(plant, self.to_control(), sign=1)
+        return control.ss(loop.A, loop.B, loop.C, loop.D, loop.dt, inputs=list(self.model.input_names),
+                          outputs=list(self.model.output_names), name="atlantis_loop")
+
+    @classmethod
+    def from_control(cls, plant: control.StateSpace | control.TransferFunction | StateSpaceModel, k: Any, *,
+                     rudder_rate_limit_rad_s: float, kind: ControllerKind = ControllerKind.LQG, g: Any = None,
+                     form: EstimatorForm = EstimatorForm.PREDICTOR, normalization: Any = None,
+                     speed_floor_mps: float | None = None, weights: BrysonWeights | None = None,
+                     provenance: Mapping[str, Any] | None = None) -> ControllerDesign:
+        """A design from a python-control plant and a gain K (e.g. ``control.dlqr(plant, Q, R)[0]``).
+
+        `g` is the observer gain (n, q) with A + G C stable (python-control's estimator gain L of
+        x+ = A x + B u + L (y - C x) is G = -L); an LQG needs it, unless `plant` is a StateSpaceModel that
+        has one. The normalization and speed floor are those the plant's outputs were measured with
+        (default: the StateSpaceModel's, else none). The checks are the constructor's (DesignError).
+        """
+        from .normalization import DEFAULT_SPEED_FLOOR_MPS, Normalization
+
+        if isinstance(plant, StateSpaceModel):
+            changes: dict[str, Any] = {}
+            if g is not None:
+                changes["g"] = g
+            if normalization is not None:
+                changes["normalization"] = normalization
+            if speed_floor_mps is not None:
+                changes["speed_floor_mps"] = speed_floor_mps
+            model = plant.replace(**changes)
+        else:
+            model = StateSpaceModel.from_control(
+                plant, g=g, normalization=Normalization.NONE if normalization is None else normalization,
+                speed_floor_mps=DEFAULT_SPEED_FLOOR_MPS if speed_floor_mps is None else speed_floor_mps)
+        return cls(kind=kind, model=model, k=np.atleast_2d(np.asarray(k, dtype=float)),
+                   rudder_rate_limit_rad_s=rudder_rate_limit_rad_s, weights=weights, form=form,
+                   provenance=dict(provenance or {}))
+
     @property
     def closed_loop_poles(self) -> FloatArray:
         """Eigenvalues of A - B K on the base model (the disturbance modes are not controllable: they are fed forward)."""
@@ -231,13 +308,14 @@ class LqgStepResult:
     disturbances_frozen: bool = False
 
 
-def _clamp(design: ControllerDesign, x: FloatArray) -> FloatArray:
+def _clamp(design: ControllerDesign, x: FloatArray, prior: FloatArray | None = None) -> FloatArray:
+    """x with the disturbance estimates within their limits and, given the prior, their per-step limits."""
     aug = design.augmentation
     if aug is None:
         return x
     n = design.model.n_states
     x = x.copy()
-    x[n:] = np.clip(x[n:], -aug.limit, aug.limit)
+    x[n:] = aug.bound(x[n:], None if prior is None else prior[n:])
     return x
 
 
@@ -255,13 +333,13 @@ def propagate(design: ControllerDesign, x_prior: FloatArray, y: FloatArray, u: f
         x_next = a_a @ x_prior + b_a @ u_vec - g_a @ innovation                       # eq. 31
         if freeze:
             x_next[n:] = x_prior[n:]
-        return _clamp(design, x_next), x_prior, innovation
+        return _clamp(design, x_next, x_prior), x_prior, innovation
     if freeze:
         # base update alone, M_0 = -A^-1 G, so that the prior again obeys eq. 31 with d frozen
         x_post = x_prior.copy()
         x_post[:n] -= np.linalg.solve(design.model.a, g_a[:n]) @ innovation
     else:
-        x_post = _clamp(design, x_prior + design.current_gain() @ innovation)
+        x_post = _clamp(design, x_prior + design.current_gain() @ innovation, x_prior)
     return a_a @ x_post + b_a @ u_vec, x_post, innovation
 
 
@@ -290,7 +368,8 @@ def lqg_step(design: ControllerDesign, x_hat: FloatArray, y: FloatArray, *, hold
         raw = float(-(k_a @ (x_hat + m_gain @ (y - c_a @ x_hat)))[0]) / loop
     u = float(np.clip(raw, -limit, limit))
     saturated = abs(raw) > limit
-    freeze = bool(hold or saturated)
+    at_stop = design.augmentation is not None and design.augmentation.freezes(y)  # the rudder at its angle stops
+    freeze = bool(hold or saturated or at_stop)
     x_next, x_used, innovation = propagate(design, x_hat, y, u, freeze=freeze)
     return LqgStepResult(u, saturated, x_next, innovation, raw, x_used, freeze)
 
@@ -309,6 +388,12 @@ class LqgController:
         self.x_hat = np.zeros(design.n_estimates)
         self.last: LqgStepResult | None = None
         self._pending: tuple[FloatArray, FloatArray, bool] | None = None
+        self._calm_steps = self._settle_steps  # steps since the last saturated, held or at-stop step
+
+    @property
+    def _settle_steps(self) -> int:
+        aug = self.design.augmentation
+        return 0 if aug is None else aug.settle_steps
 
     def reset(self, *, keep: Iterable[str] = ()) -> None:
         """Zero the estimate; keep the disturbance estimates named in `keep` (e.g. "rudder_trim" across lines)."""
@@ -327,6 +412,7 @@ class LqgController:
         self.x_hat = x
         self.last = None
         self._pending = None
+        self._calm_steps = 0  # the base estimates restart from zero: the kept disturbances wait for them
 
     @property
     def disturbance_estimates(self) -> dict[str, float]:
@@ -338,8 +424,14 @@ class LqgController:
         return {name: float(self.x_hat[n + i]) for i, name in enumerate(aug.names)}
 
     def step(self, y: FloatArray, *, hold: bool = False) -> LqgStepResult:
+        """One GNC step; the disturbance estimates also freeze for the augmentation's settle_steps after a
+        saturated, held or at-stop step (the base estimates re-converge first)."""
         prior = self.x_hat
-        result = lqg_step(self.design, prior, y, hold=hold)
+        settling = self._calm_steps < self._settle_steps
+        result = lqg_step(self.design, prior, y, hold=hold or settling)
+        transient = result.saturated or hold or (self.design.augmentation is not None and self.design.augmentation.freezes(
+            as_vector("y", y, self.design.model.n_outputs)))
+        self._calm_steps = 0 if transient else self._calm_steps + 1
         self.x_hat = result.x_hat_next
         self.last = result
         self._pending = (prior, as_vector("y", y, self.design.model.n_outputs), result.disturbances_frozen)
@@ -452,28 +544,70 @@ def _read(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise ModelFileError(str(newest).replace(f"version {CONTROLLER_FILE_VERSION};", f"version {accepted};")) from newest
 
 
-def _weights(path: str | os.PathLike[str], w: Any) -> BrysonWeights | None:
-    if not w:
+def _weights(path: str | os.PathLike[str], w: Any, model: StateSpaceModel) -> BrysonWeights | None:
+    """The file's Bryson weights (None when absent); WeightsError naming the key and what was expected."""
+    if w is None:
         return None
+    expected = (f"'weights' must be a mapping with output_max ({model.n_outputs} positive numbers, .inf for no cost, "
+                f"one per output) and input_max ({model.n_inputs} finite positive numbers)")
+    if not isinstance(w, Mapping):
+        raise WeightsError(f"{path}: {expected}; found {type(w).__name__} {w!r}")
+    missing = [k for k in ("output_max", "input_max") if k not in w]
+    unknown = sorted(str(k) for k in w if k not in ("output_max", "input_max"))
+    if missing or unknown:
+        found = (f"missing {', '.join(missing)}" if missing else "") + ("; " if missing and unknown else "") + \
+            (f"unknown keys {', '.join(unknown)}" if unknown else "")
+        raise WeightsError(f"{path}: {expected}; found {found}")
+    values = {}
+    for key, size, finite in (("output_max", model.n_outputs, False), ("input_max", model.n_inputs, True)):
+        v = w[key]
+        good = isinstance(v, list) and len(v) == size and all(
+            not isinstance(x, bool) and isinstance(x, (int, float)) and x > 0 and not math.isnan(x)
+            and (math.isfinite(x) or not finite) for x in v)
+        if not good:
+            raise WeightsError(f"{path}: {expected}; found weights.{key} = {v!r}")
+        values[key] = tuple(float(x) for x in v)
     try:
-        return BrysonWeights(tuple(float(v) for v in w["output_max"]), tuple(float(v) for v in w["input_max"]))
-    except (KeyError, TypeError, ValueError, DesignError) as exc:
-        raise ModelFileError(f"{path}: 'weights' must be a mapping with output_max and input_max lists of positive "
-                             f"numbers; found {w!r} ({exc})") from exc
+        return BrysonWeights(values["output_max"], values["input_max"])
+    except DesignError as exc:
+        raise WeightsError(f"{path}: {expected}; {exc}") from exc
 
 
-def load_controller(path: str | os.PathLike[str]) -> ControllerDesign:
+def _rate_limit(path: str | os.PathLike[str], value: Any) -> float:
+    """The file's rudder-rate limit, rad/s; RateLimitError unless 0 < limit <= the actuator's."""
+    limit = require_number(path, "rudder_rate_limit_rad_s", value, positive=True, error=RateLimitError)
+    if limit > ACTUATOR_RUDDER_RATE_LIMIT_RAD_S:
+        raise RateLimitError(f"{path}: rudder_rate_limit_rad_s must be at most the actuator's "
+                             f"{ACTUATOR_RUDDER_RATE_LIMIT_RAD_S} rad/s ({math.degrees(ACTUATOR_RUDDER_RATE_LIMIT_RAD_S):.1f} "
+                             f"deg/s, the CAN database's RudderCommand range); found {value!r}")
+    return limit
+
+
+def load_controller(path: str | os.PathLike[str], *, period_s: float | None = GNC_PERIOD_S) -> ControllerDesign:
     """Read and check a controller file (version 1 or 2); ModelFileError names the file and the failed check.
 
-    Checks: format and version, the model's checks (:func:`.statespace.load_model`),
-    K's shape and finiteness, a positive limit within the actuator's, the
-    weights, the form, the augmentation's shapes, and stable A - B K and
-    estimator A_a + G_a C_a.
+    Checks: the size (before parsing), format and version, the model's checks
+    (:func:`.statespace.load_model`: the sample time is the GNC period
+    `period_s`, a finite positive speed floor), K's shape and finiteness, a
+    positive limit within the actuator's, the weights, the form, the
+    augmentation's shapes, and stable A - B K and estimator A_a + G_a C_a.
+
+    Raises
+    ------
+    ModelFileError
+        Or its subclasses FileTooLargeError, SampleTimeError, SpeedFloorError,
+        WeightsError, RateLimitError.
     """
     data = _read(path)
     require_keys(path, "file", data, ("controller", "model"))
     section = require_keys(path, "controller", data["controller"], ("kind", "k", "rudder_rate_limit_rad_s"))
-    model = StateSpaceModel.from_dict(data["model"], source=str(path)).replace(provenance=data.get("provenance") or {})
+    model = StateSpaceModel.from_dict(data["model"], source=str(path), period_s=period_s)
+    provenance = data.get("provenance") or {}
+    if not isinstance(provenance, Mapping):
+        raise ModelFileError(f"{path}: 'provenance' must be a mapping; found {type(provenance).__name__}")
+    model = model.replace(provenance=provenance)
+    require_matrix_size(path, "k", section["k"])
+    limit = _rate_limit(path, section["rudder_rate_limit_rad_s"])
     try:
         kind = ControllerKind[str(section["kind"]).upper()]
     except KeyError as exc:
@@ -482,16 +616,13 @@ def load_controller(path: str | os.PathLike[str]) -> ControllerDesign:
         form = EstimatorForm(section.get("form") or EstimatorForm.PREDICTOR.value)
     except ValueError as exc:
         raise ModelFileError(f"{path}: controller form must be predictor or current; found {section.get('form')!r}") from exc
-    weights = _weights(path, section.get("weights"))
+    weights = _weights(path, section.get("weights"), model)
     augmentation = None
     if section.get("augmentation") is not None:
         augmentation = Augmentation.from_dict(section["augmentation"], source=str(path))
     try:
-        limit = section["rudder_rate_limit_rad_s"]
-        if isinstance(limit, bool) or not isinstance(limit, (int, float)):
-            raise DesignError(f"rudder_rate_limit_rad_s must be a number; found {limit!r}")
         design = ControllerDesign(
-            kind=kind, model=model, k=section["k"], rudder_rate_limit_rad_s=float(limit), weights=weights,
+            kind=kind, model=model, k=section["k"], rudder_rate_limit_rad_s=limit, weights=weights,
             form=form, augmentation=augmentation,
         )
     except (DesignError, ShapeError, NonFiniteError, ValueError, TypeError) as exc:

@@ -8,6 +8,14 @@ a GPS at the GNC rate every fix paces; a lost fix shifts the phase by one GPS
 period and never doubles a step. The rule reads only stamps, so every party
 that sees the same fixes (line_guidance, and plant_sim when it runs in
 lockstep) agrees on which ones pace.
+
+A GPS that goes silent must not stop the loop: :meth:`FixPacer.expected_ns`
+is the stamp the next pacing fix should have (the last paced stamp plus the
+period); when no fix has paced a step by that stamp plus the node's
+`fix_timeout_s`, :meth:`FixPacer.step_without_fix` paces a step at the
+expected stamp (the node then dead-reckons it), and the next one is expected
+a period later. The timeout must exceed the GPS period, so that a fix whose
+phase moved by one GPS period (one lost fix) is waited for and paces.
 """
 
 from __future__ import annotations
@@ -37,6 +45,22 @@ class FixPacer:
             return False
         self.last_paced_ns = int(stamp_ns)
         return True
+
+    @property
+    def period_ns(self) -> int:
+        return round(self.gnc_period_s * 1e9)
+
+    def expected_ns(self) -> int | None:
+        """Stamp of the next pacing fix if the GPS keeps its rate (None before the first step)."""
+        return None if self.last_paced_ns is None else self.last_paced_ns + self.period_ns
+
+    def step_without_fix(self) -> int:
+        """No fix came for the expected stamp: a step is paced there; returns its stamp."""
+        expected = self.expected_ns()
+        if expected is None:
+            raise RuntimeError("no expected fix before the first paced one")
+        self.last_paced_ns = expected
+        return expected
 
     def reset(self) -> None:
         self.last_paced_ns = None

@@ -12,6 +12,14 @@ has gone quiet is completed as stale by the next paced fix or by the node's
 wall-clock bound. A sample older than its sensor's
 `max_age_s`, or a value that has not changed for `frozen_after_s` (a sensor
 stuck on its last reading), makes the step invalid and says why.
+
+Two kinds of sensor are waited for only when the step needs them: a
+`fix_only` sensor (the GPS velocity) not for a step without a fix (the GPS
+went silent: :meth:`FixSynchronizer.missing_fix`); an `optional` sensor
+(the water speed, used to dead-reckon) strictly only when the fix is not
+usable, and otherwise only while its last sample is younger than its age
+limit (a sensor that is gone does not delay a good step); an optional
+sensor's problems never make a step with a good fix invalid.
 """
 
 from __future__ import annotations
@@ -43,6 +51,7 @@ class SensorBuffer:
     samples: deque[Sample] = field(default_factory=deque)
     unchanged_since_ns: int | None = None
     out_of_order: int = 0
+    frozen_fields: int | None = None  # the leading fields the frozen check compares (None: all)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_age_s) and self.max_age_s > 0):
@@ -55,7 +64,8 @@ class SensorBuffer:
         if self.samples and stamp_ns <= self.samples[-1].stamp_ns:
             self.out_of_order += 1
             return False
-        if not self.samples or value != self.samples[-1].value:
+        n = self.frozen_fields
+        if not self.samples or value[:n] != self.samples[-1].value[:n]:
             self.unchanged_since_ns = stamp_ns
         self.samples.append(Sample(int(stamp_ns), value, self.unchanged_since_ns))
         horizon = stamp_ns - round(self.history_s * 1e9)
@@ -69,6 +79,10 @@ class SensorBuffer:
         for it until the next paced fix, or the node's wall-clock bound, completes it as stale; a topic that
         merely lags (a busy subscriber) is waited for, so the step does not depend on arrival order."""
         return bool(self.samples) and self.samples[-1].stamp_ns >= stamp_ns - tolerance_ns
+
+    def gone(self, stamp_ns: int) -> bool:
+        """True when no sample, or the newest one is already older than the age limit at `stamp_ns`."""
+        return not self.samples or stamp_ns - self.samples[-1].stamp_ns > round(self.max_age_s * 1e9)
 
     def at(self, stamp_ns: int, tolerance_ns: int) -> tuple[Sample | None, str]:
         """(the sample that belongs to `stamp_ns`, "") or (None, why there is none usable)."""
@@ -93,7 +107,14 @@ class SensorBuffer:
 
 @dataclass(frozen=True)
 class StepInputs:
-    """What one GNC step is built from: the fix and, per sensor, its sample's value (None: unusable)."""
+    """What one GNC step is built from: the fix and, per sensor, its sample's value (None: unusable).
+
+    `fix_present` False: no fix came by the step's deadline (the step is at
+    the expected stamp). `problems`: the fix's and the needed sensors' (not
+    the optional ones', nor the fix-only ones' without a fix);
+    `sensor_problems`: every sensor's, by name. `horizontal_sigma_m`: the
+    fix's radial sigma (m, NaN when unknown).
+    """
 
     stamp_ns: int
     latitude_deg: float
@@ -102,6 +123,9 @@ class StepInputs:
     values: dict[str, tuple[float, ...] | None]
     problems: tuple[str, ...]
     forced: bool = False
+    fix_present: bool = True
+    horizontal_sigma_m: float = math.nan
+    sensor_problems: dict[str, str] = field(default_factory=dict)
 
     @property
     def valid(self) -> bool:
@@ -116,20 +140,33 @@ class FixSynchronizer:
     step: a new paced fix completes the previous one with what it has).
     """
 
-    def __init__(self, pacer: FixPacer, buffers: list[SensorBuffer], *, tolerance_s: float) -> None:
+    def __init__(self, pacer: FixPacer, buffers: list[SensorBuffer], *, tolerance_s: float,
+                 fix_only: tuple[str, ...] = (), optional: tuple[str, ...] = ()) -> None:
         if not (math.isfinite(tolerance_s) and tolerance_s >= 0):
             raise ValueError(f"tolerance_s must be >= 0; found {tolerance_s!r}")
         self.pacer = pacer
         self.buffers = {b.name: b for b in buffers}
+        unknown = (set(fix_only) | set(optional)) - set(self.buffers)
+        if unknown:
+            raise ValueError(f"fix_only and optional must name buffers {sorted(self.buffers)}; found {sorted(unknown)}")
+        self.fix_only = frozenset(fix_only)
+        self.optional = frozenset(optional)
         self.tolerance_ns = round(tolerance_s * 1e9)
-        self.pending: tuple[int, float, float, bool] | None = None
+        self.pending: tuple[int, float, float, bool, bool, float] | None = None
+        self.missing = 0
         self.fixes = 0
         self.steps = 0
         self.forced = 0
         self.out_of_order_fixes = 0
         self._last_fix_ns: int | None = None
 
-    def fix(self, stamp_ns: int, latitude_deg: float, longitude_deg: float, fix_ok: bool) -> list[StepInputs]:
+    @property
+    def last_fix_ns(self) -> int | None:
+        """Stamp of the newest fix taken (older ones are refused)."""
+        return self._last_fix_ns
+
+    def fix(self, stamp_ns: int, latitude_deg: float, longitude_deg: float, fix_ok: bool,
+            horizontal_sigma_m: float = math.nan) -> list[StepInputs]:
         """A fix arrived; the steps that are ready because of it (0, 1 or 2)."""
         if self._last_fix_ns is not None and stamp_ns <= self._last_fix_ns:
             self.out_of_order_fixes += 1
@@ -141,7 +178,21 @@ class FixSynchronizer:
             return ready
         if self.pending is not None:
             ready.append(self.complete(forced=True))
-        self.pending = (int(stamp_ns), float(latitude_deg), float(longitude_deg), bool(fix_ok))
+        self.pending = (int(stamp_ns), float(latitude_deg), float(longitude_deg), bool(fix_ok), True,
+                        float(horizontal_sigma_m))
+        step = self.poll()
+        if step is not None:
+            ready.append(step)
+        return ready
+
+    def missing_fix(self) -> list[StepInputs]:
+        """No fix by the deadline of the expected one: a step at the expected stamp, without a fix (0, 1 or 2 ready)."""
+        ready: list[StepInputs] = []
+        stamp_ns = self.pacer.step_without_fix()
+        if self.pending is not None:
+            ready.append(self.complete(forced=True))
+        self.missing += 1
+        self.pending = (stamp_ns, math.nan, math.nan, False, False, math.nan)
         step = self.poll()
         if step is not None:
             ready.append(step)
@@ -155,26 +206,37 @@ class FixSynchronizer:
     def poll(self) -> StepInputs | None:
         if self.pending is None:
             return None
-        stamp = self.pending[0]
-        if all(b.settled(stamp, self.tolerance_ns) for b in self.buffers.values()):
-            return self.complete(forced=False)
-        return None
+        stamp, _, _, fix_ok, fix_present, _ = self.pending
+        for name, b in self.buffers.items():
+            if name in self.fix_only and not fix_present:
+                continue
+            if name in self.optional and fix_ok and b.gone(stamp):
+                continue
+            if not b.settled(stamp, self.tolerance_ns):
+                return None
+        return self.complete(forced=False)
 
     def complete(self, *, forced: bool) -> StepInputs:
         """The pending step with what the buffers hold now (`forced`: not every sensor was settled)."""
         if self.pending is None:
             raise RuntimeError("no pending GNC step to complete")
-        stamp, lat, lon, fix_ok = self.pending
+        stamp, lat, lon, fix_ok, fix_present, sigma = self.pending
         self.pending = None
         values: dict[str, tuple[float, ...] | None] = {}
-        problems = [] if fix_ok else ["GPS reports no fix"]
-        if not (math.isfinite(lat) and math.isfinite(lon)):
-            problems.append("fix position not finite")
+        sensor_problems: dict[str, str] = {}
+        if not fix_present:
+            problems = ["no GPS fix by its deadline"]
+        else:
+            problems = [] if fix_ok else ["GPS reports no fix"]
+            if not (math.isfinite(lat) and math.isfinite(lon)):
+                problems.append("fix position not finite")
         for name, buffer in self.buffers.items():
             sample, why = buffer.at(stamp, self.tolerance_ns)
             values[name] = None if sample is None else sample.value
             if why:
-                problems.append(why)
+                sensor_problems[name] = why
+                if name not in self.optional and (fix_present or name not in self.fix_only):
+                    problems.append(why)
         self.steps += 1
         self.forced += int(forced)
-        return StepInputs(stamp, lat, lon, fix_ok, values, tuple(problems), forced)
+        return StepInputs(stamp, lat, lon, fix_ok, values, tuple(problems), forced, fix_present, sigma, sensor_problems)

@@ -10,18 +10,30 @@ observer of OKID (paper eq. 12), x_hat(k+1) = (A + G C) x_hat + (B + G D) u - G 
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import ModelFileError, NonFiniteError, ShapeError
-from .files import read_versioned_yaml, require_keys, write_versioned_yaml, yaml_safe
+from .contract import GNC_PERIOD_S, GNC_PERIOD_TOLERANCE_S, is_gnc_period
+from .errors import ModelFileError, NonFiniteError, SampleTimeError, ShapeError, SpeedFloorError
+from .files import (
+    read_versioned_yaml,
+    require_keys,
+    require_matrix_size,
+    require_number,
+    write_versioned_yaml,
+    yaml_safe,
+)
 from .normalization import DEFAULT_SPEED_FLOOR_MPS, Normalization, SpeedNormalization
 from .shapes import FloatArray, as_matrix
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["StateSpaceModel", "MODEL_FILE_FORMAT", "MODEL_FILE_VERSION", "save_model", "load_model"]
 
@@ -69,7 +81,11 @@ class StateSpaceModel:
             raise ValueError(f"dt_s must be a sample time >= 0 s (0: continuous); found {self.dt_s!r}")
         set_(self, "dt_s", float(self.dt_s))
         set_(self, "normalization", Normalization(self.normalization))
-        set_(self, "speed_floor_mps", float(self.speed_floor_mps))
+        floor: Any = self.speed_floor_mps
+        if isinstance(floor, bool) or not isinstance(floor, (int, float, np.floating, np.integer)) or not (
+                math.isfinite(floor) and floor > 0):
+            raise ValueError(f"speed_floor_mps must be a finite positive speed, m/s; found {floor!r}")
+        set_(self, "speed_floor_mps", float(floor))
         set_(self, "hankel_singular_values", tuple(float(s) for s in self.hankel_singular_values))
         set_(self, "provenance", dict(self.provenance))
         defaults = {
@@ -130,6 +146,53 @@ class StateSpaceModel:
     def replace(self, **changes: Any) -> StateSpaceModel:
         return dataclasses.replace(self, **changes)
 
+    # ------------------------------------------------------------ python-control
+    def to_control(self) -> control.StateSpace:
+        """The model as python-control's StateSpace: A, B, C, D, dt = dt_s (0: continuous), signals named.
+
+        The observer gain G, the normalization and the units do not travel (python-control has no place for
+        them); :meth:`from_control` takes them back as arguments. ``control.tf(model.to_control())`` gives
+        the transfer functions, ``control.bode_plot(model.to_control()[0, 0])`` a Bode diagram.
+        """
+        import control
+
+        return control.ss(self.a, self.b, self.c, self.d, self.dt_s, inputs=list(self.input_names),
+                          outputs=list(self.output_names), states=list(self.state_names),
+                          name=str(self.provenance.get("name", "atlantis_model")))
+
+    @classmethod
+    def from_control(cls, system: control.StateSpace | control.TransferFunction, *, g: Any = None,
+                     normalization: Normalization = Normalization.NONE,
+                     speed_floor_mps: float = DEFAULT_SPEED_FLOOR_MPS, input_units: tuple[str, ...] = (),
+                     output_units: tuple[str, ...] = (), provenance: Mapping[str, Any] | None = None) -> StateSpaceModel:
+        """A model from python-control's StateSpace or TransferFunction (a realization of it), signal names kept.
+
+        `g` is the observer gain (n, q) in this package's convention (A + G C stable; for an estimator
+        x+ = A x + B u + L (y - C x), G = -L). A TransferFunction gets python-control's realization, so its
+        states are not those of any other model.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            Matrices of the wrong shape or not finite.
+        ValueError
+            A discrete system without a sample time (dt True), or not a python-control system.
+        """
+        import control
+
+        if isinstance(system, control.TransferFunction):
+            system = control.ss(system)
+        if not isinstance(system, control.StateSpace):
+            raise ValueError(f"from_control needs a control.StateSpace or control.TransferFunction; "
+                             f"found {type(system).__name__}")
+        dt = system.dt
+        if dt is True:
+            raise ValueError("from_control needs a sample time: the system is discrete with dt=True (unspecified)")
+        return cls(a=system.A, b=system.B, c=system.C, d=system.D, dt_s=float(dt or 0.0), g=g,
+                   state_names=tuple(system.state_labels), input_names=tuple(system.input_labels),
+                   output_names=tuple(system.output_labels), input_units=input_units, output_units=output_units,
+                   normalization=normalization, speed_floor_mps=speed_floor_mps, provenance=provenance or {})
+
     # ------------------------------------------------------------ file
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -151,9 +214,25 @@ class StateSpaceModel:
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], *, source: str = "<dict>") -> StateSpaceModel:
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "<dict>",
+                  period_s: float | None = GNC_PERIOD_S) -> StateSpaceModel:
+        """The model of a file's ``model`` section; ModelFileError (or a subclass) naming `source` and the check.
+
+        `period_s` is the sample time the model must have (the GNC period; None accepts any, 0 for continuous).
+        """
         keys = ("dt_s", "normalization", "a", "b", "c", "d")
         require_keys(source, "model", data, keys)
+        dt_s = require_number(source, "dt_s", data["dt_s"], error=SampleTimeError)
+        if period_s is not None and not is_gnc_period(dt_s, period_s=period_s):
+            raise SampleTimeError(f"{source}: dt_s must be the GNC period {period_s:g} s (within "
+                                  f"{GNC_PERIOD_TOLERANCE_S:g} s: the loop steps once per GNC period and its "
+                                  f"timeouts count periods); found {data['dt_s']!r}")
+        if period_s is not None:
+            dt_s = float(period_s)  # within the tolerance: the period itself, so that every file steps alike
+        floor = require_number(source, "speed_floor_mps", data.get("speed_floor_mps", DEFAULT_SPEED_FLOOR_MPS),
+                               positive=True, error=SpeedFloorError)
+        for name in ("a", "b", "c", "d", "g"):
+            require_matrix_size(source, name, data.get(name))
         try:
             normalization = Normalization[str(data["normalization"]).upper()]
         except KeyError as exc:
@@ -161,16 +240,15 @@ class StateSpaceModel:
             raise ModelFileError(f"{source}: normalization must be one of {names}; found {data['normalization']!r}") from exc
         try:
             model = cls(
-                a=data["a"], b=data["b"], c=data["c"], d=data["d"], g=data.get("g"), dt_s=data["dt_s"],
+                a=data["a"], b=data["b"], c=data["c"], d=data["d"], g=data.get("g"), dt_s=dt_s,
                 state_names=tuple(data.get("state_names", ())), input_names=tuple(data.get("input_names", ())),
                 output_names=tuple(data.get("output_names", ())), input_units=tuple(data.get("input_units", ())),
-                output_units=tuple(data.get("output_units", ())), normalization=normalization,
-                speed_floor_mps=data.get("speed_floor_mps", DEFAULT_SPEED_FLOOR_MPS),
+                output_units=tuple(data.get("output_units", ())), normalization=normalization, speed_floor_mps=floor,
                 hankel_singular_values=tuple(data.get("hankel_singular_values") or ()),
             )
         except (ShapeError, NonFiniteError, ValueError, TypeError) as exc:
             raise ModelFileError(f"{source}: invalid model: {exc}") from exc
-        if "order" in data and data["order"] != model.n_states:
+        if "order" in data and (isinstance(data["order"], bool) or data["order"] != model.n_states):
             raise ModelFileError(f"{source}: order says {data['order']} but A is {model.n_states}x{model.n_states}")
         return model
 
@@ -181,19 +259,24 @@ def save_model(path: str | os.PathLike[str], model: StateSpaceModel) -> Path:
     return write_versioned_yaml(path, content, file_format=MODEL_FILE_FORMAT, version=MODEL_FILE_VERSION)
 
 
-def load_model(path: str | os.PathLike[str], *, require_observer: bool = False) -> StateSpaceModel:
+def load_model(path: str | os.PathLike[str], *, require_observer: bool = False,
+               period_s: float | None = GNC_PERIOD_S) -> StateSpaceModel:
     """Read and check a model file.
 
-    Checks: format and version, shapes, finite entries, and for a discrete model
-    with an observer gain that A + G C is stable.
+    Checks: the size (before parsing), format and version, the sample time
+    (the GNC period, `period_s`; None accepts any), a finite positive speed
+    floor, shapes, finite entries, and for a discrete model with an observer
+    gain that A + G C is stable.
 
     Raises
     ------
     ModelFileError
-        Naming the file and the check that failed.
+        Naming the file and the check that failed; the subclasses FileTooLargeError,
+        SampleTimeError and SpeedFloorError for those checks.
     """
     data = read_versioned_yaml(path, file_format=MODEL_FILE_FORMAT, version=MODEL_FILE_VERSION)
-    model = StateSpaceModel.from_dict(require_keys(path, "file", data, ("model",))["model"], source=str(path))
+    model = StateSpaceModel.from_dict(require_keys(path, "file", data, ("model",))["model"], source=str(path),
+                                      period_s=period_s)
     model = model.replace(provenance=data.get("provenance") or {})
     if require_observer and model.g is None:
         raise ModelFileError(f"{path}: the model has no observer gain G; the LQG needs one")

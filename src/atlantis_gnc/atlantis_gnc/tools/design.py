@@ -42,8 +42,10 @@ from pathlib import Path
 import numpy as np
 import scipy.signal
 
+from atlantis_gnc.core.contract import ACTUATOR_RUDDER_RATE_LIMIT_RAD_S
 from atlantis_gnc.core.disturbance import Disturbance, DisturbanceSpec
 from atlantis_gnc.core.errors import AtlantisGncError, DesignError
+from atlantis_gnc.core.files import one_line
 from atlantis_gnc.core.lqg import (
     ControllerDesign,
     ControllerKind,
@@ -77,11 +79,12 @@ DEFAULT_RUDDER_ANGLE_MAX_DEG = math.inf
 rudder angle (e.g. 10 deg) buys delay margin on bench/bench_control.py's model (the smallest y_max keeping one
 period goes from 0.15 to 0.1 m) but not tracking on the demo's: offline from 5 m at y_max 0.3 m, current form,
 STE std 0.160 m with 10 deg against 0.145 m without."""
-DEFAULT_DISTURBANCES = "none"
-"""The tool's default disturbance states. The rudder-trim state is an option (`--disturbances rudder_trim`):
-on bench/bench_control.py's model it removes the canted motor's offset (within 0.01 m), but on the demo's own
-identified model it did not (offline from 5 m, y_max 0.3 m: mean +0.074 m with it, +0.018 m without, STE std
-0.148 and 0.145 m), so it is not the default until that is understood."""
+DEFAULT_DISTURBANCES = "rudder_trim"
+"""The tool's default disturbance states: the rudder trim (`--disturbances none` for the paper's controller).
+It once failed on the demo's model (offline from 5 m: +0.074 m with it): during the approach the rudder sat at
+its angle stops and the trim estimate wound up to its clamp (anti-windup froze it only at the rate limit), then
+took up the base estimator's error after the transient. The estimates now also freeze at the stops, for
+settle_after_transient_s after any transient, and change at most 0.5 deg/s (core/disturbance.py)."""
 DEFAULT_FORM = EstimatorForm.CURRENT
 """The estimator form of the tool's default design (chosen by the offline lockstep bench: bench/bench_control.py)."""
 
@@ -263,8 +266,8 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"estimator form of the LQG (default {DEFAULT_FORM.value})")
     parser.add_argument("--disturbances", choices=["rudder_trim", "both", "cross_track_drift", "none"],
                         default=DEFAULT_DISTURBANCES,
-                        help="disturbance states of the LQG (default none; rudder_trim estimates a rudder trim, both "
-                             "adds the cross-track drift)")
+                        help="disturbance states of the LQG (default rudder_trim: estimates a rudder trim; both "
+                             "adds the cross-track drift; none: the paper's controller)")
     parser.add_argument("--latency-s", type=float, default=DEFAULT_LATENCY_S, help="modelled command latency for the margins, s")
     parser.add_argument("--target-delay-margin-periods", type=float, default=DEFAULT_TARGET_DELAY_MARGIN_PERIODS,
                         help="without --cross-track-max-m, the y_max chosen is the smallest whose delay margin is at "
@@ -275,6 +278,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--force", action="store_true", help="write the controller even when its margins or steering fail the checks")
     parser.add_argument("--family-dir", type=Path, help="also write the y_max family (family.txt, pole_zero.png, margins.png) here")
     args = parser.parse_args(argv)
+    limit_deg_s = math.degrees(ACTUATOR_RUDDER_RATE_LIMIT_RAD_S)
+    if not (math.isfinite(args.rudder_rate_max_deg_s) and 0.0 < args.rudder_rate_max_deg_s <= limit_deg_s):
+        print(f"atlantis-design: error: --rudder-rate-max-deg-s must be in (0, {limit_deg_s:.4f}] deg/s, the actuator's "
+              f"limit ({ACTUATOR_RUDDER_RATE_LIMIT_RAD_S} rad/s, the CAN database's RudderCommand range); "
+              f"found {args.rudder_rate_max_deg_s:g}", file=sys.stderr)
+        return 2
     try:
         model = load_model(args.model, require_observer=args.kind == "lqg")
         signs = physical_signs(model) if model.n_outputs == 3 and model.n_inputs == 1 else None
@@ -331,7 +340,7 @@ def main(argv: list[str] | None = None) -> int:
             "delay_margin_s": margins.delay_margin_s, "latency_s": margins.latency_s}})
         save_controller(args.output, design)
     except (AtlantisGncError, OSError) as exc:
-        print(f"atlantis-design: {exc}", file=sys.stderr)
+        print(f"atlantis-design: error: {one_line(exc)}", file=sys.stderr)
         return 2
     print(f"wrote {args.output}")
     return 0

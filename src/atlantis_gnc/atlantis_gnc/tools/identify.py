@@ -39,6 +39,7 @@ import numpy as np  # noqa: E402
 
 from atlantis_gnc.core.bags import PassOptions, read_passes  # noqa: E402
 from atlantis_gnc.core.errors import AtlantisGncError, IdentificationError  # noqa: E402
+from atlantis_gnc.core.files import one_line  # noqa: E402
 from atlantis_gnc.core.identification import PAPER_OBSERVER_ORDER, IdentificationResult, identify  # noqa: E402
 from atlantis_gnc.core.model_checks import CLOSED_LOOP_R2, classify_poles, feedback_strength, physical_signs  # noqa: E402
 from atlantis_gnc.core.normalization import Normalization, SpeedNormalization  # noqa: E402
@@ -77,7 +78,24 @@ def split_passes(records: Sequence[IoRecord], every: int) -> tuple[list[IoRecord
     return train, held
 
 
+def number(kind: type, *, minimum: float, strict: bool = True) -> object:
+    """An argparse type: a finite `kind` above (or from) `minimum`, else argparse's clean usage error (exit 2)."""
+    def parse(text: str) -> float:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {'an integer' if kind is int else 'a number'}; found {text!r}") from None
+        if not np.isfinite(value) or value < minimum or (strict and value == minimum):
+            raise argparse.ArgumentTypeError(f"must be a finite number {'>' if strict else '>='} {minimum:g}; found {text!r}")
+        return value
+    return parse
+
+
+_progress_open = [False]  # a progress line without its newline yet (an error then starts a line of its own)
+
+
 def _progress(name: str, fraction: float) -> None:
+    _progress_open[0] = fraction < 1
     print(f"\r[identify] reading passes from {name}: {100 * fraction:5.1f} %", end="" if fraction < 1 else "\n", file=sys.stderr, flush=True)
 
 
@@ -180,20 +198,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("bags", nargs="+", help="rosbag2 bags (directories) of identification passes")
     parser.add_argument("-o", "--output", required=True, type=Path, help="model file to write (YAML)")
     parser.add_argument("--report-dir", type=Path, help="folder for the plots and report.txt (default: beside the model)")
-    parser.add_argument("--order", type=int, help="model order (default: chosen on the held-out passes)")
-    parser.add_argument("-p", "--observer-order", type=int, default=PAPER_OBSERVER_ORDER, help="OKID observer order p (paper: 80)")
+    parser.add_argument("--order", type=number(int, minimum=1, strict=False), help="model order (default: chosen on the held-out passes)")
+    parser.add_argument("-p", "--observer-order", type=number(int, minimum=1, strict=False), default=PAPER_OBSERVER_ORDER, help="OKID observer order p (paper: 80)")
     parser.add_argument("--method", choices=["era_dc", "era"], default="era_dc")
-    parser.add_argument("--horizon-s", type=float, default=16.0, help="time covered by the Hankel block rows, s")
+    parser.add_argument("--horizon-s", type=number(float, minimum=0.0), default=16.0, help="time covered by the Hankel block rows, s")
     parser.add_argument("--estimate-d", action="store_true", help="estimate the direct term D (default: D = 0)")
     parser.add_argument("--refine-gain", action="store_true",
                         help="fit G to the one-step errors after OKID (lower one-step errors, a slower observer: "
                              "off by default, see atlantis_gnc.core.identification.identify)")
     parser.add_argument("--normalization", choices=["exact", "paper", "none"], default="exact")
-    parser.add_argument("--speed-floor-mps", type=float, default=1.0, help="lower bound of the normalizing speed (eq. 26-27)")
-    parser.add_argument("--holdout-every", type=int, default=4, help="hold out every k-th pass for validation")
-    parser.add_argument("--settle-s", type=float, default=5.0, help="left out at the start of each line, s")
-    parser.add_argument("--min-pass-s", type=float, default=30.0, help="shortest usable pass, s")
-    parser.add_argument("--min-fit-pct", type=float, default=DEFAULT_MIN_FIT_PCT,
+    parser.add_argument("--speed-floor-mps", type=number(float, minimum=0.0), default=1.0, help="lower bound of the normalizing speed (eq. 26-27)")
+    parser.add_argument("--holdout-every", type=number(int, minimum=1, strict=False), default=4, help="hold out every k-th pass for validation")
+    parser.add_argument("--settle-s", type=number(float, minimum=0.0, strict=False), default=5.0, help="left out at the start of each line, s")
+    parser.add_argument("--min-pass-s", type=number(float, minimum=0.0), default=30.0, help="shortest usable pass, s")
+    parser.add_argument("--min-fit-pct", type=number(float, minimum=-1e300, strict=False), default=DEFAULT_MIN_FIT_PCT,
                         help="refuse a model whose held-out windowed fit of any output is below this, percent")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--force", action="store_true", help="write the model even when refused (marked forced)")
@@ -244,8 +262,8 @@ def main(argv: list[str] | None = None) -> int:
             print("atlantis-identify: refused, no model written:\n" + "\n".join(f"  - {r}" for r in refused), file=sys.stderr)
             return EXIT_REFUSED
         save_model(args.output, model)
-    except (AtlantisGncError, OSError) as exc:
-        print(f"atlantis-identify: {exc}", file=sys.stderr)
+    except (AtlantisGncError, OSError) as exc:  # a bad bag, too little data, a file that cannot be written
+        print(("\n" if _progress_open[0] else "") + f"atlantis-identify: error: {one_line(exc)}", file=sys.stderr)
         return 2
     print(text, end="")
     print(f"wrote {args.output}" + (" (FORCED: the checks failed)" if refused else ""))

@@ -15,7 +15,10 @@ Propulsion: the trolling motor (near-constant V; its thrust, canted more than
 40 deg off the centreline, gives a side force, so a steady sway
 k_v tan(cant) V, and a yaw moment, so a yaw-rate bias k_r tan(cant) V) or
 the self-trimming wing sail (V follows the gusty true wind with a lag;
-leeway grows with speed). Gusts, waves and the slow GPS error are first-order
+leeway grows with speed). A feathered wing (`wing_feathered`, the wing
+module's FEATHER, atlantis_sim.core.wing) gives no thrust: V_target = 0 and the
+boat coasts down with the speed lag; its tail reads 0. The trolling motor
+ignores the wing. Gusts, waves and the slow GPS error are first-order
 Gauss-Markov processes x+ = phi x + sqrt(1 - phi^2) sigma w, phi = exp(-dt/T),
 so their standard deviation is sigma whatever the step.
 
@@ -72,6 +75,8 @@ class PlantParameters:
     wing_tail_trim_rad: float = math.radians(8.0)
     current_east_mps: float = 0.0
     current_north_mps: float = 0.0
+    rudder_trim_step_at_s: float = 0.0
+    rudder_trim_step_rad: float = 0.0
     wave_yaw_rate_std_rad_s: float = math.radians(0.8)
     wave_sway_std_mps: float = 0.03
     wave_correlation_s: float = 1.5
@@ -151,6 +156,7 @@ class CatamaranPlant:
         self._gps_phi = gauss_markov_phi(p.step_s, p.gps_slow_error_correlation_s)
         self._gust_phi = gauss_markov_phi(p.step_s, p.wind_gust_correlation_s)
         self._wave_phi = gauss_markov_phi(p.step_s, p.wave_correlation_s)
+        self.wing_feathered = False
         wind = self.true_wind_speed_mps()
         self.state = state or PlantState(water_speed_mps=self.target_speed_mps(wind))
         self.state = replace(self.state, wind_speed_mps=wind)
@@ -161,7 +167,7 @@ class CatamaranPlant:
     def target_speed_mps(self, wind_speed_mps: float) -> float:
         p = self.params
         if p.propulsion is Propulsion.WING_SAIL:
-            return min(p.wing_max_speed_mps, p.wing_speed_per_wind * wind_speed_mps)
+            return 0.0 if self.wing_feathered else min(p.wing_max_speed_mps, p.wing_speed_per_wind * wind_speed_mps)
         return p.cruise_speed_mps
 
     def leeway_sway_mps(self, speed_mps: float) -> float:
@@ -174,9 +180,11 @@ class CatamaranPlant:
 
     def yaw_rate_bias_rad_s(self, speed_mps: float) -> float:
         p = self.params
+        # a rudder trim (bent rudder, weather helm) turns like a rudder angle: (V / L) delta_trim, from its step on
+        trim = (speed_mps / p.lever_m) * p.rudder_trim_step_rad if self.state.time_s >= p.rudder_trim_step_at_s else 0.0
         if p.propulsion is Propulsion.TROLLING_MOTOR:
-            return p.motor_yaw_rate_per_speed_rad_m * math.tan(p.motor_cant_rad) * speed_mps
-        return 0.0
+            return p.motor_yaw_rate_per_speed_rad_m * math.tan(p.motor_cant_rad) * speed_mps + trim
+        return trim
 
     def step(self, rudder_rate_command_rad_s: float) -> PlantState:
         p, s = self.params, self.state
@@ -238,6 +246,7 @@ class CatamaranPlant:
             water_speed_mps=max(0.0, s.water_speed_mps + p.hull_speed_noise_std_mps * n[7]),
             apparent_wind_speed_mps=max(0.0, wind_speed + p.wind_speed_noise_std_mps * n[8]),
             apparent_wind_angle_rad=wrap_angle(wind_angle + p.wind_angle_noise_std_rad * n[9]),
-            wing_tail_angle_rad=math.copysign(p.wing_tail_trim_rad, wind_angle) if p.propulsion is Propulsion.WING_SAIL else 0.0,
+            wing_tail_angle_rad=(math.copysign(p.wing_tail_trim_rad, wind_angle)
+                                 if p.propulsion is Propulsion.WING_SAIL and not self.wing_feathered else 0.0),
         )
 

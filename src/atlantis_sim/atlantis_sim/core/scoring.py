@@ -62,6 +62,7 @@ class TruthSample:
     course_rad: float
     speed_mps: float
     wind_mps: float
+    rudder_angle_rad: float = 0.0
 
 
 @dataclass(frozen=True)

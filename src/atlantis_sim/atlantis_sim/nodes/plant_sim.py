@@ -3,12 +3,17 @@
 CAN bus    sends each module's frames through the DBC at their cycle times
            (BusTime first in each 10 ms step, then GPS, heading, rudder angle
            sensor, hull speed, anemometer, wing tail) and each module's 1 Hz
-           heartbeat with its rolling counter; plays the rudder actuator
+           heartbeat with its rolling counter and status (0 ok, 1 acting on
+           its own contract, 2 refused a command frame in the last
+           `module_refusal_window_s`); plays the rudder actuator
            (atlantis_sim.core.actuator: the DBC's contract, checksum and
-           counter checked, a modelled latency, hold after its timeout).
+           counter checked, a modelled latency, centring on its own angle
+           sensor after its timeout) and the wing (atlantis_sim.core.wing:
+           WingCommand frames, feathered after 3 s without one).
 Publishes  /clock (rosgraph_msgs/Clock): every other node runs on sim time;
            /atlantis/sim/true_state (scoring only: no GNC node subscribes);
-           /diagnostics: the lockstep and the actuator's counts.
+           /diagnostics: the lockstep's, the actuator's, the wing's and the
+           faults' counts.
 
 Lockstep (the default, `lockstep: true`): sim time advances as fast as the
 machine allows, but never past the moment a GNC step's command must act:
@@ -25,10 +30,45 @@ logged.
 Free-running (`lockstep: false`): `speed_factor` times the wall clock, for
 runs against the wall clock (speed_factor 1). Every level of the plant
 (atlantis_sim.core.plant.PlantParameters) is a parameter `plant.<name>`.
+
+Wing frames in lockstep: a WingCommand frame carries no stamp, so its arrival
+in sim time would depend on the machine's load. A valid frame acts only at a
+GNC step boundary (fix time + command_latency_s, where the plant waits for the
+step's command): at the boundary of the first step whose fix the plant sends
+after the frame came. The GNC sends a frame in answer to some step k (with or
+around k's rudder command, in either order); it acts at step k+1's boundary,
+the same on an idle and a busy machine, unless it reaches the plant only after
+the plant has integrated on to step k+1's fix (then one step later). The 3 s
+contract counts from those boundaries. Free-running: at its arrival.
+
+Faults (atlantis_sim.core.faults, parameters `faults.*`): GPS without fix
+(frames go on, fix_status 0 and satellites 3, position and velocity frozen at
+the last fix's; lockstep as usual: those fixes pace), GPS silent and heading
+silent (the module sends no frame, heartbeat included), actuator unplugged (it
+applies no frame and sends no heartbeat; in lockstep its step's command still
+ends the wait), a GPS jump (one epoch moved north), error frames (an
+error-passive controller error and a bus-off, SocketCAN's layout).
+
+GPS silent in lockstep, with `faults.gps_silent_lockstep` (the default): the
+plant does what line_guidance does. A silent epoch that would have paced a
+step is the expected fix; if no fix comes by ``epoch +
+faults.gps_silent_deadline_s`` (line_guidance's fix_timeout_s, 0.08 s), the GNC
+steps without it (dead reckoning), stamped with the epoch, and the pacing goes
+on from there; so the plant integrates to ``epoch + deadline +
+command_latency_s``, publishes /clock there (the GNC's deadline timer fires on
+it) and waits for the command stamped with the epoch, which acts at that time,
+exactly as for a fix. A fix that comes within the deadline (the window ended)
+paces in its place, for both. So the loop goes on, deterministic, through any
+silence, and resumes on the fixes without a special case. With
+`faults.gps_silent_lockstep` false (a GNC without deadline steps), the plant
+waits for nothing during the window: sim time runs ahead of the GNC as fast as
+the plant integrates and the commands act when they come (not deterministic);
+lockstep resumes with the first fix after the window, which paces.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import time
@@ -38,29 +78,45 @@ from typing import Any
 import can
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Header
 
-from atlantis_can_bridge.core.bus import BusConfig, enlarge_receive_buffer
+from atlantis_can_bridge.core.bus import CAN_ERR_BUSOFF, BusConfig, enlarge_receive_buffer
+from atlantis_can_bridge.core.command_gate import CommandMode
 from atlantis_can_bridge.core.dbc import CanCodec
+from atlantis_can_bridge.core.errors import CanBridgeError
 from atlantis_can_bridge.core.rudder_frame import RUDDER_COMMAND, CommandCheck, RudderCommandReceiver, stamp_ms
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.core.pacing import FixPacer
 from atlantis_gnc.ros import LOSSLESS_QOS, ParameterSpec, declare_parameters, ns_to_stamp, run_node
 from atlantis_msgs.msg import TrueState
 from atlantis_sim.core.actuator import RudderActuator
+from atlantis_sim.core.faults import WINDOW_NAMES, FaultSchedule
 from atlantis_sim.core.plant import CatamaranPlant, PlantParameters, PlantState, Propulsion, SensorReadings
+from atlantis_sim.core.wing import WING_COMMAND, WingCommandReceiver, WingMode, WingModule
 
 __all__ = ["PlantSimNode", "main", "PARAMETERS", "SIM_MODULES"]
 
 SIM_MODULES = ("CLOCK", "GPS", "HEADING", "RUDDER_SENSOR", "RUDDER_ACTUATOR", "HULL_SPEED", "ANEMOMETER", "WING")
 """The boat's modules the simulator plays (every one but the GNC computer), and the bus time master."""
 BUS_TIME = "BusTime"
-_HOLD_MODE = 1
+_OUT_OF_STEP_MODES = frozenset({CommandMode.HOLD, CommandMode.SAFE})
+"""Modes that act even when they answer no awaited step: the bridge's own safe commands (HOLD, SAFE)."""
 _RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
 GPS_FIX = "GPS_Position"
+GPS_VELOCITY = "GPS_Velocity"
+SILENT_MODULES = {"GPS": "gps_silent", "HEADING": "heading_silent", "RUDDER_ACTUATOR": "actuator_unplugged"}
+"""Modules a fault window silences (every frame they send), and the schedule's question for it."""
+CAN_ERR_CRTL = 0x04
+"""SocketCAN error class (linux/can/error.h): controller problem, details in data[1]."""
+CAN_ERR_CNT = 0x200
+"""SocketCAN error class: TX/RX error counters in data[6] and data[7]."""
+CAN_ERR_CRTL_TX_PASSIVE = 0x20
+_ERROR_PASSIVE_COUNT = 128
+_NO_FIX_SATELLITES = 3
 
 PARAMETERS = (
     ParameterSpec("lockstep", True, "advance past a GNC step only once its command has reached the actuator", read_only=True),
@@ -91,8 +147,28 @@ PARAMETERS = (
     ParameterSpec("start_after_publishers", [""], "and for these publishers to be in the graph: 'topic=count' each "
                   "(e.g. a recorder's announce_wired topic); [''] for none", read_only=True),
     ParameterSpec("start_timeout_s", 20.0, "start anyway after this long waiting for them, s (wall)", 0.0, 600.0, read_only=True),
-    ParameterSpec("command_timeout_s", 0.5, "without a valid rudder command frame for this long the actuator holds, s (sim)", 0.05, 10.0, read_only=True),
+    ParameterSpec("command_timeout_s", 0.5, "without a valid rudder command frame for this long the actuator centres "
+                  "the rudder on its own, s (sim)", 0.05, 10.0, read_only=True),
+    ParameterSpec("actuator_centring_time_constant_s", 0.5, "the actuator's own centring: rate = -angle / this, s",
+                  0.05, 10.0, read_only=True),
+    ParameterSpec("actuator_centring_rate_max_rad_s", math.radians(10.0), "and at most this rate, rad/s",
+                  0.001, 1.0, read_only=True),
+    ParameterSpec("module_refusal_window_s", 1.0, "a module's heartbeat status is 2 for this long after it refused a "
+                  "command frame, s (sim)", 0.1, 60.0, read_only=True),
+    ParameterSpec("wing_command_timeout_s", 3.0, "without a valid WingCommand frame for this long the wing feathers "
+                  "(the DBC's contract), s (sim); 0: never", 0.0, 60.0, read_only=True),
+    ParameterSpec("wing_first_frame_grace_s", 5.0, "at power-up the wing trims this long before the timeout counts, "
+                  "s (sim)", 0.0, 600.0, read_only=True),
+    ParameterSpec("faults.gps_jump_at_s", -1.0, "the first GPS epoch at or after this is moved north by "
+                  "faults.gps_jump_m, s (sim); negative: none", -1.0, 1e6, read_only=True),
+    ParameterSpec("faults.gps_jump_m", 50.0, "the GPS jump, m north (negative: south)", -1e4, 1e4, read_only=True),
+    ParameterSpec("faults.gps_silent_lockstep", True, "lockstep: in a GPS-silent window, wait at each epoch that would "
+                  "have paced a step for the GNC's deadline step (false: wait for nothing)", read_only=True),
+    ParameterSpec("faults.gps_silent_deadline_s", 0.08, "lockstep, GPS silent: the GNC's deadline step comes this "
+                  "long after the epoch it missed (line_guidance's fix_timeout_s), s (sim)", 0.0, 1.0, read_only=True),
 )
+FAULT_LISTS = WINDOW_NAMES + ("error_frames_at_s",)
+"""`faults.<name>` float lists: windows [start_s, duration_s, ...] and error-frame times, s (sim); none by default."""
 
 
 def _topic_count(item: str) -> tuple[str, int]:
@@ -101,6 +177,22 @@ def _topic_count(item: str) -> tuple[str, int]:
         raise ValueError(f"parameters start_after_subscribers and start_after_publishers take 'topic=count' items; "
                          f"found {item!r}")
     return topic, int(count)
+
+
+def declare_fault_lists(node: Node) -> FaultSchedule:
+    """Declare the `faults.*` lists (dynamically typed: [] and integer lists are fine) and read the schedule.
+
+    Raises FaultScheduleError (a ValueError) naming the parameter and what was wrong.
+    """
+    values: dict[str, object] = {}
+    for name in FAULT_LISTS:
+        what = "error-frame burst times" if name == "error_frames_at_s" else "windows [start_s, duration_s, ...]"
+        descriptor = ParameterDescriptor(description=f"fault injection: {what}, s (sim); [] for none",
+                                         read_only=True, dynamic_typing=True)
+        values[name] = node.declare_parameter(f"faults.{name}", [], descriptor).value
+    for name in ("gps_jump_at_s", "gps_jump_m"):
+        values[name] = node.get_parameter(f"faults.{name}").value
+    return FaultSchedule.from_values(values)
 
 
 def plant_parameter_specs() -> tuple[ParameterSpec, ...]:
@@ -132,6 +224,10 @@ class PlantSimNode(Node):
         super().__init__("plant_sim", **node_options)
         p = declare_parameters(self, PARAMETERS + plant_parameter_specs())
         self.p = p
+        self.faults = declare_fault_lists(self)
+        if p["faults.gps_silent_deadline_s"] + p["command_latency_s"] >= p["gnc_period_s"]:
+            raise ValueError(f"parameters faults.gps_silent_deadline_s + command_latency_s must be less than gnc_period_s "
+                             f"({p['gnc_period_s']} s); found {p['faults.gps_silent_deadline_s']} + {p['command_latency_s']} s")
         plant_values = {f.name: p[f"plant.{f.name}"] for f in dataclasses.fields(PlantParameters)}
         try:
             plant_values["propulsion"] = Propulsion(plant_values["propulsion"])
@@ -149,8 +245,22 @@ class PlantSimNode(Node):
         self.bus = BusConfig(p["interface"], p["channel"]).open()
         enlarge_receive_buffer(self.bus, _RECEIVE_BUFFER_BYTES)  # its own frames wait there while it integrates
         self.command_id = self.codec.frame_id(RUDDER_COMMAND)
+        self.wing_id = self.codec.frame_id(WING_COMMAND)
         self.receiver = RudderCommandReceiver(self.codec)
-        self.actuator = RudderActuator(p["command_latency_s"], p["command_timeout_s"])
+        self.actuator = RudderActuator(
+            p["command_latency_s"], p["command_timeout_s"],
+            centring_time_constant_s=p["actuator_centring_time_constant_s"],
+            centring_rate_max_rad_s=p["actuator_centring_rate_max_rad_s"], refusal_window_s=p["module_refusal_window_s"])
+        self.wing_receiver = WingCommandReceiver(self.codec)
+        self.wing = WingModule(p["wing_command_timeout_s"], p["wing_first_frame_grace_s"], p["module_refusal_window_s"])
+        self.wing_inbox: list[WingMode] = []  # lockstep: valid frames waiting for the next GNC step boundary
+        self.boundaries: deque[tuple[float, list[WingMode]]] = deque()  # lockstep: GNC step boundaries ahead, their wing frames
+        self.gps_period_s = self.codec.cycle_time_s(GPS_FIX)
+        self.last_gps: dict[str, dict[str, float]] = {}  # the last values each GPS frame carried (frozen without a fix)
+        self.fault_counts = {"gps_no_fix_frames": 0, "gps_silent_epochs": 0, "heading_silent_frames": 0,
+                             "actuator_unplugged_frames": 0, "gps_jumps": 0, "error_frames": 0}
+        self.last_error_check_s = -1.0
+        self.missed_epoch: float | None = None  # lockstep, GPS silent: an epoch that would have paced, its deadline ahead
         self.pacer = FixPacer(p["gnc_period_s"], p["pace_tolerance_s"])
         names = [n for n in self.codec.message_names if self.codec.sender(n) in SIM_MODULES]
         names.sort(key=lambda n: n != BUS_TIME)  # the time of a step goes first, then its frames
@@ -188,13 +298,28 @@ class PlantSimNode(Node):
     # --- the rudder actuator ----------------------------------------------
 
     def handle_frame(self, msg: can.Message) -> None:
-        """One frame from the bus: a RudderCommand is checked and given to the actuator; the rest is not ours."""
-        if msg.arbitration_id != self.command_id or msg.is_error_frame or msg.is_remote_frame:
+        """One frame from the bus: RudderCommand to the actuator, WingCommand to the wing; the rest is not ours."""
+        if msg.is_error_frame or msg.is_remote_frame:
             return
-        verdict, signals = self.receiver.check(msg.arbitration_id, bytes(msg.data))
-        if verdict is not CommandCheck.VALID:
+        if msg.arbitration_id == self.wing_id:
+            self.handle_wing_frame(bytes(msg.data))
             return
-        received_s = self.time_s
+        if msg.arbitration_id != self.command_id:
+            return
+        unplugged = self.faults.actuator_unplugged(self.time_s)
+        if unplugged:
+            # the actuator sees nothing; the frame still answers its lockstep step (the wait is the simulator's)
+            self.fault_counts["actuator_unplugged_frames"] += 1
+            try:
+                signals = self.codec.decode(msg.arbitration_id, bytes(msg.data)).signals
+            except CanBridgeError:
+                return
+        else:
+            verdict, signals = self.receiver.check(msg.arbitration_id, bytes(msg.data))
+            if verdict is not CommandCheck.VALID:
+                self.actuator.refuse(received_s=self.time_s)
+                return
+        received_s, in_step = self.time_s, True
         if self.lockstep:
             answered = next((fix for fix in self.awaiting if fix[1] == int(signals["stamp_ms"])), None)
             if answered is not None:
@@ -208,9 +333,30 @@ class PlantSimNode(Node):
                 return  # the answer to a step already taken, again (a resend crossed it)
             else:
                 self.stats.unmatched_commands += 1
-                if int(signals["mode"]) != _HOLD_MODE:
-                    return  # late for a step given up on; only a safe hold (the bridge's) acts out of step
-        self.actuator.command(signals["rudder_rate_rad_s"], int(signals["mode"]), received_s=received_s)
+                if int(signals["mode"]) not in _OUT_OF_STEP_MODES:
+                    return  # late for a step given up on; only a safe command (the bridge's) acts out of step
+                in_step = False
+        if not unplugged:
+            self.actuator.command(signals["rudder_rate_rad_s"], int(signals["mode"]), received_s=received_s,
+                                  in_step=in_step)
+
+    def handle_wing_frame(self, data: bytes) -> None:
+        """A WingCommand frame: checked; valid ones act at once (free-running) or at the next step boundary (lockstep)."""
+        verdict, mode = self.wing_receiver.check(self.wing_id, data)
+        if verdict is not CommandCheck.VALID or mode is None:
+            self.wing.refuse(at_s=self.time_s)
+            return
+        if self.lockstep:
+            self.wing_inbox.append(mode)
+        else:
+            self.wing.command(mode, at_s=self.time_s)
+
+    def reach_boundaries(self) -> None:
+        """Lockstep: at each GNC step boundary reached, the wing takes the frames that came before its step began."""
+        while self.boundaries and self.boundaries[0][0] <= self.time_s + 1e-9:
+            _, modes = self.boundaries.popleft()
+            for mode in modes:
+                self.wing.command(mode, at_s=self.time_s)
 
     def drain(self, timeout_s: float = 0.0) -> None:
         msg = self.bus.recv(timeout=timeout_s)
@@ -286,6 +432,7 @@ class PlantSimNode(Node):
             if now - self.last_resend >= self.p["lockstep_resend_s"]:
                 self.last_resend = now
                 self.stats.resends += 1
+                self.publish_clock()
                 for frame_id, data in self.step_frames.get(fix[1], ()):
                     self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
             if now - self.blocked_since > limit:
@@ -311,9 +458,16 @@ class PlantSimNode(Node):
 
     def advance(self) -> None:
         """One integration step, then the frames, true state, /clock and diagnostics due at its end."""
-        state = self.plant.step(self.actuator.rate_at(self.time_s))
+        self.reach_boundaries()
+        self.plant.wing_feathered = self.wing.mode_at(self.time_s) is WingMode.FEATHER
+        state = self.plant.step(self.actuator.rate_at(self.time_s, self.plant.state.rudder_angle_rad))
         t = state.time_s
         self.send_due(t)
+        if self.missed_epoch is not None and t + 1e-9 >= self.missed_epoch + self.p["faults.gps_silent_deadline_s"]:
+            self.step_without_fix(self.missed_epoch)
+        for _ in range(self.faults.error_frames_between(self.last_error_check_s, t)):
+            self.send_error_frames()
+        self.last_error_check_s = t
         if t + 1e-9 >= self.next_truth_s:
             self.next_truth_s += self.p["true_state_period_s"]
             self.truth_pub.publish(self.true_state(state, ns_to_stamp(round(t * 1e9))))
@@ -331,7 +485,7 @@ class PlantSimNode(Node):
             self.next_clock_s += self.p["clock_period_s"]
 
     def send_due(self, t: float) -> list[tuple[int, bytes]]:
-        """Send the frames due at `t` (BusTime first); returns them."""
+        """Send the frames due at `t` (BusTime first) but those of a module a fault silences; returns them."""
         due = [name for name, (next_s, _) in self.schedule.items() if t + 1e-9 >= next_s]
         sent: list[tuple[int, bytes]] = []
         if not due:
@@ -341,15 +495,56 @@ class PlantSimNode(Node):
         for name in due:
             entry = self.schedule[name]
             entry[0] += entry[1]
+            if self.silenced(name, t):
+                if name == GPS_FIX:
+                    self.fault_counts["gps_silent_epochs"] += 1
+                    if (self.lockstep and self.p["faults.gps_silent_lockstep"] and self.missed_epoch is None
+                            and copy.copy(self.pacer).paces(t_ns)):
+                        self.missed_epoch = t
+                elif name.startswith("Heading"):
+                    self.fault_counts["heading_silent_frames"] += 1
+                continue
             frame_id, data = self.codec.encode(name, self.codec.saturate(name, self.frame_values(name, s, t_ns)))
             self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
             sent.append((frame_id, data))
-            if name == GPS_FIX and self.lockstep and self.pacer.paces(t_ns):
-                self.awaiting.append((t, stamp_ms(t_ns)))
-                self.stats.gnc_steps += 1
+            if name == GPS_FIX and self.lockstep:
+                self.missed_epoch = None  # a fix within the deadline of a missed one paces in its place
+                if self.pacer.paces(t_ns):
+                    self.await_step(t, stamp_ms(t_ns))
         if self.awaiting and self.awaiting[-1][0] == t:  # a pacing step: keep its frames for a resend
             self.step_frames[self.awaiting[-1][1]] = [f for f in sent if f[0] not in self.heartbeat_ids]
         return sent
+
+    def step_without_fix(self, epoch_s: float) -> None:
+        """GPS silent: no fix came by the deadline of the epoch that would have paced; the GNC steps without one,
+        stamped with that epoch (line_guidance's deadline step), and the plant waits for its command as for a fix."""
+        epoch_ns = round(epoch_s * 1e9)
+        self.pacer.paces(epoch_ns)  # the phase goes on from the missed epoch, as in line_guidance's pacer
+        self.missed_epoch = None
+        self.await_step(epoch_s + self.p["faults.gps_silent_deadline_s"], stamp_ms(epoch_ns))
+
+    def await_step(self, answer_s: float, stamp: int) -> None:
+        """Lockstep: a GNC step whose command (stamped `stamp` ms) acts at `answer_s` + command_latency_s."""
+        self.awaiting.append((answer_s, stamp))
+        # the wing frames that came before this step began act at its boundary: the GNC sent them in answer to an
+        # earlier step (this step's fix is on the bus only now), whatever the order they and its commands came in
+        self.boundaries.append((answer_s + self.p["command_latency_s"], self.wing_inbox))
+        self.wing_inbox = []
+        self.stats.gnc_steps += 1
+
+    def silenced(self, name: str, t: float) -> bool:
+        """True when a fault keeps message `name`'s module quiet at `t`."""
+        question = SILENT_MODULES.get(self.codec.sender(name))
+        return question is not None and getattr(self.faults, question)(t)
+
+    def send_error_frames(self) -> None:
+        """An error frame (controller error-passive, with its counters) and a bus-off error frame, SocketCAN's layout:
+        the error class in the id, details in the data (linux/can/error.h)."""
+        passive = bytearray(8)
+        passive[1], passive[6] = CAN_ERR_CRTL_TX_PASSIVE, _ERROR_PASSIVE_COUNT
+        for class_bits, data in ((CAN_ERR_CRTL | CAN_ERR_CNT, bytes(passive)), (CAN_ERR_BUSOFF, bytes(8))):
+            self.bus.send(can.Message(arbitration_id=class_bits, data=data, is_error_frame=True, is_extended_id=False))
+            self.fault_counts["error_frames"] += 1
 
     def frame_values(self, name: str, s: SensorReadings, t_ns: int) -> dict[str, float]:
         if name == BUS_TIME:
@@ -357,14 +552,9 @@ class PlantSimNode(Node):
         if name.startswith("Heartbeat_"):
             module = name.removeprefix("Heartbeat_")
             self.heartbeat_counters[module] = (self.heartbeat_counters[module] + 1) % 256
-            return {"counter": self.heartbeat_counters[module], "status": 0}
-        if name == GPS_FIX:
-            lat, lon, _ = self.plane.to_geodetic(s.gps_east_m, s.gps_north_m)
-            return {"latitude_deg": lat, "longitude_deg": lon}
-        if name == "GPS_Velocity":
-            self.gps_counter = (self.gps_counter + 1) % 256
-            return {"velocity_east_mps": s.gps_velocity_east_mps, "velocity_north_mps": s.gps_velocity_north_mps,
-                    "fix_status": 2, "satellites": 9, "counter": self.gps_counter}
+            return {"counter": self.heartbeat_counters[module], "status": int(self.module_status(module, t_ns / 1e9))}
+        if name in (GPS_FIX, GPS_VELOCITY):
+            return self.gps_values(name, s, t_ns / 1e9)
         if name == "Heading":
             return {"yaw_rad": s.heading_rad, "yaw_rate_rad_s": s.yaw_rate_rad_s}
         if name == "RudderAngle":
@@ -376,6 +566,43 @@ class PlantSimNode(Node):
         if name == "WingTail":
             return {"tail_angle_rad": s.wing_tail_angle_rad}
         raise KeyError(f"plant_sim does not know how to fill {name}")
+
+    def module_status(self, module: str, t: float) -> int:
+        if module == "RUDDER_ACTUATOR":
+            return int(self.actuator.status_at(t))
+        if module == "WING":
+            return int(self.wing.status_at(t))
+        return 0
+
+    def gps_values(self, name: str, s: SensorReadings, t: float) -> dict[str, float]:
+        """A GPS frame's values: the receiver's fix, frozen with fix_status 0 in a no-fix window, jumped once."""
+        if name == GPS_VELOCITY:
+            self.gps_counter = (self.gps_counter + 1) % 256
+        if self.faults.gps_no_fix(t):
+            self.fault_counts["gps_no_fix_frames"] += 1
+            frozen = self.last_gps.get(name)
+            if frozen is None:  # no fix before the window: the receiver reports where it is, without a fix
+                frozen = self.gps_values_now(name, s)
+                self.last_gps[name] = frozen
+            if name == GPS_FIX:
+                return dict(frozen)
+            return {**frozen, "fix_status": 0, "satellites": _NO_FIX_SATELLITES, "counter": self.gps_counter}
+        values = self.gps_values_now(name, s)
+        self.last_gps[name] = values
+        if name == GPS_VELOCITY:
+            return {**values, "fix_status": 2, "satellites": 9, "counter": self.gps_counter}
+        jump_m = self.faults.gps_jump_north_m(t, self.gps_period_s)
+        if jump_m:
+            self.fault_counts["gps_jumps"] += 1
+            lat, lon, _ = self.plane.to_geodetic(s.gps_east_m, s.gps_north_m + jump_m)
+            return {"latitude_deg": lat, "longitude_deg": lon}
+        return values
+
+    def gps_values_now(self, name: str, s: SensorReadings) -> dict[str, float]:
+        if name == GPS_FIX:
+            lat, lon, _ = self.plane.to_geodetic(s.gps_east_m, s.gps_north_m)
+            return {"latitude_deg": lat, "longitude_deg": lon}
+        return {"velocity_east_mps": s.gps_velocity_east_mps, "velocity_north_mps": s.gps_velocity_north_mps}
 
     def true_state(self, s: PlantState, stamp: Time) -> TrueState:
         lat, lon, _ = self.plane.to_geodetic(s.east_m, s.north_m)
@@ -397,6 +624,11 @@ class PlantSimNode(Node):
             "commands_accepted": r.accepted, "refused_checksum": r.refused_checksum,
             "refused_repeated_counter": r.refused_repeated, "refused_undecodable": r.refused_undecodable,
             "counter_jumps": r.counter_jumps, "actuator_timeouts": self.actuator.timeouts,
+            "actuator_refused": self.actuator.refused, "actuator_status": int(self.actuator.status_at(self.time_s)),
+            "wing_mode": self.wing.mode_at(self.time_s).name, "wing_timeouts": self.wing.timeouts,
+            "wing_commands_accepted": self.wing_receiver.accepted, "wing_refused": (self.wing_receiver.refused_checksum + self.wing_receiver.refused_repeated
+                             + self.wing_receiver.refused_undecodable),
+            **{f"fault_{k}": v for k, v in self.fault_counts.items()},
         }
         level = 1 if st.timeouts or r.refused_checksum or r.refused_repeated or r.refused_undecodable else 0
         status = DiagnosticStatus(name="plant_sim: lockstep", level=bytes([level]), hardware_id="sim",

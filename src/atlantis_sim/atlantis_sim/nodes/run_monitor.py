@@ -64,6 +64,10 @@ class RunSamples:
     commands_rad_s: list[float] = field(default_factory=list)
     command_modes: list[int] = field(default_factory=list)
     command_time_s: list[float] = field(default_factory=list)
+    scored_command_saturated: list[bool] = field(default_factory=list)
+    """Per controller command (MODE_CONTROL) in the scored windows: was it at the rate limit."""
+    true_rudder_angle_rad: list[float] = field(default_factory=list)
+    """The true rudder angle at each scored true state."""
     controller_status: list[int] = field(default_factory=list)
     windows: list[ScoringWindow] = field(default_factory=list)
     diagnostics: list[DiagnosticEvent] = field(default_factory=list)
@@ -146,12 +150,14 @@ class RunMonitor(Node):
 
     def on_true_state(self, msg: TrueState) -> None:
         self.truth.append(TruthSample(stamp_to_ns(msg.header.stamp) / 1e9, msg.east_m, msg.north_m, msg.latitude_deg,
-                                      msg.longitude_deg, msg.course_rad, msg.water_speed_mps, msg.wind_speed_mps))
+                                      msg.longitude_deg, msg.course_rad, msg.water_speed_mps, msg.wind_speed_mps,
+                                      msg.rudder_angle_rad))
 
     def on_command(self, msg: RudderCommand) -> None:
         if self.commands and stamp_to_ns(msg.header.stamp) / 1e9 == self.commands[-1][0]:
             return  # a repeat
-        self.commands.append((stamp_to_ns(msg.header.stamp) / 1e9, int(msg.mode), float(msg.rudder_rate_rad_s)))
+        self.commands.append((stamp_to_ns(msg.header.stamp) / 1e9, int(msg.mode), float(msg.rudder_rate_rad_s),
+                              bool(msg.saturated)))
 
     def on_state(self, msg: ControllerState) -> None:
         self.states.append((stamp_to_ns(msg.header.stamp) / 1e9, int(msg.status)))
@@ -206,10 +212,13 @@ class RunMonitor(Node):
             east, north, _ = line.plane.to_enu(x.latitude_deg, x.longitude_deg)
             s.true_time_s.append(x.time_s)
             s.true_cross_track_m.append(line.errors(east, north, x.course_rad)[0])
-        for t, mode, rate in sorted(c for c in self.commands if c[0] <= end_s):
+            s.true_rudder_angle_rad.append(x.rudder_angle_rad)
+        for t, mode, rate, saturated in sorted(c for c in self.commands if c[0] <= end_s):
             s.command_time_s.append(t)
             s.command_modes.append(mode)
             s.commands_rad_s.append(rate)
+            if mode == RudderCommand.MODE_CONTROL and in_windows(t, s.windows, self.settle_s):
+                s.scored_command_saturated.append(saturated)
         s.controller_status = [status for t, status in sorted(self.states) if t <= end_s]
         s.diagnostics = sorted((d for d in self.diagnostics if d.time_s <= end_s), key=lambda d: (d.time_s, d.name))
         return s

@@ -1,0 +1,238 @@
+"""The bus link's state machine: when to reopen the bus, how long to back off, what to log.
+
+The bridge's receive thread and its senders report what happens on the bus
+(a frame, an error frame, an exception from recv or send, an open that
+worked or failed) and a clock reading (s, monotonic); the machine says
+whether to go on or reopen, and gives a log line only when there is
+something new to say. Rules (issue 13, item 4):
+
+- Reopen only when the interface is really down: `errors_to_reopen`
+  consecutive failures of recv (no frame between them), or that many
+  consecutive sends failing with an interface-down error (ENETDOWN, ENODEV,
+  ENXIO, EBADF), or a bus-off reported by an error frame and not cleared (by
+  a restarted error frame or a received frame) for `bus_off_reopen_s`.
+- Error frames, a bus-off error frame, a full transmit queue or a missing
+  ACK are counted, never a reason to stop receiving.
+- Back-off: the delay before attempt k+1 is min(max_s, initial_s * 2**k);
+  a successful open does not reset k, only `healthy_reset_s` without an
+  error does.
+- Logging: at most one line per back-off step (each loss and each failed
+  open is one step; a reopen that worked is said at debug level, and the
+  end of the episode once, when the back-off is reset), and one line for
+  the first exception of each kind; the rest are counted (`counts`, for
+  diagnostics).
+"""
+
+from __future__ import annotations
+
+import enum
+import errno
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+
+import can
+
+__all__ = ["LinkConfig", "LinkState", "LinkAction", "LinkVerdict", "BusLink", "classify_error", "INTERFACE_DOWN_ERRNOS",
+           "TX_FULL_ERRNOS"]
+
+INTERFACE_DOWN_ERRNOS = frozenset({errno.ENETDOWN, errno.ENODEV, errno.ENXIO, errno.EBADF})
+"""errno values of an interface that is gone or down (socketcan: `ip link set can0 down`, a USB adapter unplugged)."""
+TX_FULL_ERRNOS = frozenset({errno.ENOBUFS, errno.EAGAIN})
+"""errno values of a full transmit queue (on CAN: frames not acknowledged, e.g. the only other node unplugged)."""
+
+
+class LinkState(enum.Enum):
+    CLOSED = "closed"
+    ACTIVE = "active"
+    REOPENING = "reconnecting"
+
+
+class LinkAction(enum.Enum):
+    CONTINUE = "continue"
+    REOPEN = "reopen"
+
+
+@dataclass(frozen=True)
+class LinkVerdict:
+    """What to do, and the line to log (None: nothing new to say)."""
+
+    action: LinkAction
+    log: str | None = None
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """Back-off and reopen thresholds: seconds, and a count."""
+
+    reconnect_initial_s: float = 0.1
+    reconnect_max_s: float = 5.0
+    healthy_reset_s: float = 10.0
+    errors_to_reopen: int = 3
+    bus_off_reopen_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("reconnect_initial_s", "reconnect_max_s", "healthy_reset_s", "bus_off_reopen_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"bus link: {name} must be positive and finite; found {value!r}")
+        if self.reconnect_max_s < self.reconnect_initial_s:
+            raise ValueError(f"bus link: reconnect_max_s ({self.reconnect_max_s}) must be >= reconnect_initial_s "
+                             f"({self.reconnect_initial_s})")
+        if self.errors_to_reopen < 1:
+            raise ValueError(f"bus link: errors_to_reopen must be >= 1; found {self.errors_to_reopen}")
+
+
+def classify_error(exc: BaseException) -> tuple[str, bool]:
+    """(kind, interface_down) of an exception from recv or send.
+
+    kind is one of interface_down, tx_queue_full, timeout, os_error,
+    can_error, or the exception's type name for anything else (a bug, a
+    misbehaving driver).
+    """
+    code = getattr(exc, "error_code", None) or getattr(exc, "errno", None)
+    if code in INTERFACE_DOWN_ERRNOS:
+        return "interface_down", True
+    if code in TX_FULL_ERRNOS or "transmit buffer full" in str(exc).lower():  # python-can socketcan's select timeout
+        return "tx_queue_full", False
+    if isinstance(exc, (can.CanTimeoutError, TimeoutError)):
+        return "timeout", False
+    if isinstance(exc, OSError):
+        return "os_error", False
+    if isinstance(exc, can.CanError):
+        return "can_error", False
+    return type(exc).__name__, False
+
+
+@dataclass
+class BusLink:
+    """The state machine; every method takes the time now_s (monotonic seconds)."""
+
+    config: LinkConfig = field(default_factory=LinkConfig)
+    state: LinkState = LinkState.CLOSED
+    step: int = 0  # back-off steps since the bus was last healthy for healthy_reset_s
+    next_attempt_s: float = -math.inf
+    healthy_since_s: float = math.inf
+    consecutive_receive_errors: int = 0
+    consecutive_send_down: int = 0
+    bus_off_since_s: float | None = None
+    last_error: str = ""
+    counts: Counter[str] = field(default_factory=Counter)
+    _said: set[str] = field(default_factory=set)
+
+    # --- opening -------------------------------------------------------------
+
+    def may_open(self, now_s: float) -> bool:
+        return self.state is not LinkState.ACTIVE and now_s >= self.next_attempt_s
+
+    def opened(self, now_s: float) -> str:
+        """The bus opened; the line to log. The back-off step stays until the bus has been healthy a while."""
+        reopened = self.state is LinkState.REOPENING
+        self.state = LinkState.ACTIVE
+        self.healthy_since_s = now_s
+        self.consecutive_receive_errors = self.consecutive_send_down = 0
+        self.bus_off_since_s = None
+        if reopened:
+            self.counts["reconnects"] += 1
+            return f"bus reopened (back-off step {self.step}; reset after {self.config.healthy_reset_s:g} s healthy)"
+        return "bus open"
+
+    def open_failed(self, now_s: float, error: str) -> str:
+        self.counts["open_failures"] += 1
+        delay = self._back_off(now_s, f"open failed: {error}")
+        return f"cannot open the bus: {error}; retry in {delay:.2f} s (back-off step {self.step})"
+
+    def lost(self, now_s: float, reason: str) -> str:
+        """The bus is to be closed and reopened (after a REOPEN verdict, or from outside); the line to log."""
+        self.counts["bus_errors"] += 1
+        delay = self._back_off(now_s, reason)
+        return f"bus lost: {reason}; reopening in {delay:.2f} s (back-off step {self.step})"
+
+    def _back_off(self, now_s: float, reason: str) -> float:
+        delay = min(self.config.reconnect_max_s, self.config.reconnect_initial_s * 2.0 ** self.step)
+        self.step += 1
+        self.state = LinkState.REOPENING
+        self.next_attempt_s = now_s + delay
+        self.healthy_since_s = math.inf
+        self.last_error = reason
+        return delay
+
+    # --- traffic -------------------------------------------------------------
+
+    def frame(self, now_s: float) -> None:
+        """A frame (not an error frame) was received: the controller is on the bus."""
+        self.consecutive_receive_errors = 0
+        if self.bus_off_since_s is not None:
+            self.bus_off_since_s = None
+            self.counts["bus_off_cleared"] += 1
+
+    def sent(self, now_s: float) -> None:
+        self.consecutive_send_down = 0
+
+    def error_frame(self, now_s: float, *, bus_off: bool, restarted: bool) -> None:
+        """An error frame (SocketCAN error class bits decoded by the caller): counted, never a reason to stop."""
+        self.counts["error_frames"] += 1
+        if restarted:
+            self.counts["restarted_frames"] += 1
+            self.bus_off_since_s = None
+        if bus_off:
+            self.counts["bus_off_frames"] += 1
+            if self.bus_off_since_s is None:
+                self.bus_off_since_s = now_s
+            self._unhealthy(now_s)
+
+    def receive_error(self, now_s: float, exc: BaseException) -> LinkVerdict:
+        kind, _ = classify_error(exc)
+        self.counts[f"receive_{kind}"] += 1
+        self.consecutive_receive_errors += 1
+        self._unhealthy(now_s)
+        text = f"receive failed ({kind}): {type(exc).__name__}: {exc}"
+        if self.consecutive_receive_errors >= self.config.errors_to_reopen:
+            return LinkVerdict(LinkAction.REOPEN, None)  # the caller logs lost()'s line, one per back-off step
+        return LinkVerdict(LinkAction.CONTINUE, self._first(f"receive_{kind}", text))
+
+    def send_error(self, now_s: float, exc: BaseException, what: str) -> LinkVerdict:
+        """A failed send of `what`: counted by kind; only repeated interface-down errors reopen."""
+        kind, down = classify_error(exc)
+        self.counts[f"send_{kind}"] += 1
+        text = f"send of {what} failed ({kind}): {type(exc).__name__}: {exc}"
+        if down:
+            self.consecutive_send_down += 1
+            self._unhealthy(now_s)
+            if self.consecutive_send_down >= self.config.errors_to_reopen:
+                return LinkVerdict(LinkAction.REOPEN, None)
+        return LinkVerdict(LinkAction.CONTINUE, self._first(f"send_{kind}", text))
+
+    def handler_error(self, exc: BaseException, where: str) -> str | None:
+        """An exception while handling a received frame (not the bus's fault): counted; logged the first time."""
+        kind = type(exc).__name__
+        self.counts[f"handler_{kind}"] += 1
+        return self._first(f"handler_{kind}", f"handling a frame ({where}) raised {kind}: {exc}")
+
+    def tick(self, now_s: float) -> LinkVerdict:
+        """Called at every receive-loop turn: a bus-off that persists reopens; a bus healthy for
+        `healthy_reset_s` since its last error resets the back-off (and says so, once)."""
+        if (self.state is LinkState.ACTIVE and self.bus_off_since_s is not None
+                and now_s - self.bus_off_since_s >= self.config.bus_off_reopen_s):
+            return LinkVerdict(LinkAction.REOPEN, None)
+        if self.step and self.state is LinkState.ACTIVE and now_s - self.healthy_since_s >= self.config.healthy_reset_s:
+            steps, self.step = self.step, 0
+            self.counts["backoff_resets"] += 1
+            return LinkVerdict(LinkAction.CONTINUE, f"bus healthy for {self.config.healthy_reset_s:g} s after "
+                                                    f"{steps} back-off steps: back-off reset")
+        return LinkVerdict(LinkAction.CONTINUE, None)
+
+    def bus_off_for_s(self, now_s: float) -> float:
+        return 0.0 if self.bus_off_since_s is None else now_s - self.bus_off_since_s
+
+    # --- helpers -------------------------------------------------------------
+
+    def _unhealthy(self, now_s: float) -> None:
+        if self.state is LinkState.ACTIVE:
+            self.healthy_since_s = now_s
+
+    def _first(self, key: str, text: str) -> str | None:
+        if key in self._said:
+            return None
+        self._said.add(key)
+        return f"{text} (first of its kind; further ones are counted in /diagnostics)"

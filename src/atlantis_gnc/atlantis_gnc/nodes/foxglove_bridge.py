@@ -1,0 +1,241 @@
+"""foxglove_bridge: a live view of the boat in Foxglove, over the Foxglove WebSocket protocol (foxglove-sdk).
+
+Topics are relative to the node's namespace (``atlantis`` by default; one bridge, on its own port, per boat).
+
+Subscribes  gps/fix (sensor_msgs/NavSatFix), track_error (atlantis_msgs/TrackError),
+            rudder/angle (atlantis_msgs/RudderAngle), rudder/command
+            (atlantis_msgs/RudderCommand), controller/state (atlantis_msgs/ControllerState);
+            best effort: a viewer never holds the GNC chain back
+Serves      ws://<host>:<port> (127.0.0.1:8765 by default: this machine only), the
+            channels of atlantis_gnc.core.live_view: the boat on a map
+            (foxglove.LocationFix), its GPS track and the mission's lines with
+            the active one (foxglove.GeoJson), the cross-track and rudder plots
+            and the controller state (JSON with a JSON Schema)
+
+Open it in the Foxglove app: Open connection -> Foxglove WebSocket ->
+ws://localhost:8765, then Layout -> Import from file -> foxglove/atlantis_layout.json.
+
+Each message is logged with the stamp of its source message (sim time in a
+simulation). The mission comes from the same `lines` parameter line_guidance
+gets (guidance does not publish its mission).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from foxglove.channels import GeoJsonChannel, LocationFixChannel
+from foxglove.messages import GeoJson, LocationFix, LocationFixPositionCovarianceType, Timestamp
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import NavSatFix, NavSatStatus
+
+import foxglove
+from atlantis_gnc.core import live_view
+from atlantis_gnc.core.views import TrackHistory, mission_lines
+from atlantis_gnc.graph import NodeSpec
+from atlantis_gnc.nodes.standard_views import VIEW_INPUT_QOS
+from atlantis_gnc.ros import ParameterSpec, declare_parameters, run_node, stamp_to_ns
+from atlantis_msgs.msg import ControllerState, RudderAngle, RudderCommand, TrackError
+
+__all__ = ["FoxgloveBridgeNode", "main", "PARAMETERS", "DEFAULT_NAMESPACE", "live_view_nodes", "LIVE_VIEW_SUBSCRIPTIONS"]
+
+DEFAULT_NAMESPACE = "atlantis"
+_METRES_PER_DEG = 111_320.0  # along a meridian; only spaces the track's points
+_COVARIANCE_TYPES = {
+    NavSatFix.COVARIANCE_TYPE_UNKNOWN: LocationFixPositionCovarianceType.Unknown,
+    NavSatFix.COVARIANCE_TYPE_APPROXIMATED: LocationFixPositionCovarianceType.Approximated,
+    NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN: LocationFixPositionCovarianceType.DiagonalKnown,
+    NavSatFix.COVARIANCE_TYPE_KNOWN: LocationFixPositionCovarianceType.Known,
+}
+
+_LIVE = " (live)"
+PARAMETERS = (
+    ParameterSpec("host", "127.0.0.1", "address the WebSocket server binds to: 127.0.0.1 serves this machine only; "
+                  "0.0.0.0 every network the machine is on (read-only: the server starts once)", read_only=True),
+    ParameterSpec("port", 8765, "TCP port of the WebSocket server; 0: any free port, logged (read-only)",
+                  0, 65535, read_only=True),
+    ParameterSpec("server_name", "atlantis", "the name the server gives Foxglove (read-only)", read_only=True),
+    ParameterSpec("lines", [0.0], "the mission as line_guidance gets it: lat_a, lon_a, lat_b, lon_b (deg) per line; "
+                  "[0.0] for none (read-only)", read_only=True),
+    ParameterSpec("track_max_points", 2000, "points of the GPS track at most, the oldest dropped (read-only)",
+                  2, 1_000_000, read_only=True),
+    ParameterSpec("track_min_spacing_m", 1.0, "a track point is kept this far from the last one kept, m (read-only)",
+                  0.0, 1000.0, read_only=True),
+    ParameterSpec("map_period_s", 1.0, "the track and the lines are sent once per this much fix time, s" + _LIVE,
+                  0.0, 60.0),
+    ParameterSpec("rudder_angle_period_s", 0.1, "the 100 Hz rudder angle is plotted once per this much time, s"
+                  + _LIVE, 0.0, 10.0),
+)
+
+
+def _ns(seconds: float) -> int:
+    return round(seconds * 1e9)
+
+
+def _timestamp(stamp_ns: int) -> Timestamp:
+    return Timestamp(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
+
+
+class FoxgloveBridgeNode(Node):
+    def __init__(self, **node_options: Any) -> None:
+        node_options.setdefault("namespace", DEFAULT_NAMESPACE)
+        super().__init__("foxglove_bridge", **node_options)
+        self.p = declare_parameters(self, PARAMETERS)
+        self.add_post_set_parameters_callback(self.on_parameters_set)
+        self.lines = [(line.line_id, line.start_latitude_deg, line.start_longitude_deg, line.end_latitude_deg,
+                       line.end_longitude_deg) for line in mission_lines(self.p["lines"])]
+        self.active_line_id = 0
+        self.track: TrackHistory | None = None  # scaled at the first fix's latitude
+        self.last_map_ns: int | None = None
+        self.last_angle_ns: int | None = None
+        self.counts = {"fixes": 0, "track_errors": 0, "rudder_angles": 0, "rudder_commands": 0, "states": 0}
+
+        self.fox_context = foxglove.Context()
+        host, port = str(self.p["host"]), int(self.p["port"])
+        try:
+            self.server = foxglove.start_server(name=str(self.p["server_name"]), host=host, port=port,
+                                                context=self.fox_context)
+        except Exception as exc:  # the SDK raises its own error types; say what failed, in one line
+            raise OSError(f"foxglove_bridge cannot serve on {host}:{port}: {exc}") from exc
+        self.port = int(self.server.port)
+        self.location = LocationFixChannel(live_view.LOCATION_TOPIC, context=self.fox_context)
+        self.track_channel = GeoJsonChannel(live_view.TRACK_TOPIC, context=self.fox_context)
+        self.line_channel = GeoJsonChannel(live_view.LINE_TOPIC, context=self.fox_context)
+        self.json_channels = {
+            topic: foxglove.Channel(topic, schema=schema, context=self.fox_context)
+            for topic, schema in live_view.JSON_SCHEMAS.items()
+        }
+        self.create_subscription(NavSatFix, "gps/fix", self.on_fix, VIEW_INPUT_QOS)
+        self.create_subscription(TrackError, "track_error", self.on_track_error, VIEW_INPUT_QOS)
+        self.create_subscription(RudderAngle, "rudder/angle", self.on_rudder_angle, VIEW_INPUT_QOS)
+        self.create_subscription(RudderCommand, "rudder/command", self.on_rudder_command, VIEW_INPUT_QOS)
+        self.create_subscription(ControllerState, "controller/state", self.on_controller_state, VIEW_INPUT_QOS)
+        self.get_logger().info(f"Foxglove WebSocket server on ws://{host}:{self.port} ({len(self.lines)} mission lines)")
+
+    def on_parameters_set(self, params: list[Parameter]) -> None:
+        for param in params:
+            if param.name in self.p:
+                self.p[param.name] = float(param.value) if isinstance(self.p[param.name], float) else param.value
+
+    def on_shutdown(self) -> None:
+        self.server.stop()
+
+    def destroy_node(self) -> None:
+        self.server.stop()
+        super().destroy_node()
+
+    def _log(self, topic: str, payload: dict[str, Any], stamp_ns: int) -> None:
+        self.json_channels[topic].log(payload, log_time=stamp_ns)
+
+    # --- the map -------------------------------------------------------------
+
+    def on_fix(self, msg: NavSatFix) -> None:
+        if msg.status.status < NavSatStatus.STATUS_FIX or not (math.isfinite(msg.latitude) and math.isfinite(msg.longitude)):
+            return
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        altitude = msg.altitude if math.isfinite(msg.altitude) else 0.0
+        self.location.log(LocationFix(
+            timestamp=_timestamp(stamp_ns), frame_id=msg.header.frame_id, latitude=msg.latitude,
+            longitude=msg.longitude, altitude=altitude,
+            position_covariance=[float(v) if math.isfinite(v) else 0.0 for v in msg.position_covariance],
+            position_covariance_type=_COVARIANCE_TYPES.get(msg.position_covariance_type,
+                                                           LocationFixPositionCovarianceType.Unknown),
+        ), log_time=stamp_ns)
+        self.counts["fixes"] += 1
+        if self.track is None:
+            scale = (_METRES_PER_DEG, _METRES_PER_DEG * math.cos(math.radians(msg.latitude)))
+            self.track = TrackHistory(max_points=self.p["track_max_points"], min_spacing_m=self.p["track_min_spacing_m"],
+                                      scale=scale)
+        self.track.add(msg.latitude, msg.longitude)
+        period_ns = _ns(self.p["map_period_s"])
+        if self.last_map_ns is None or stamp_ns - self.last_map_ns >= period_ns or stamp_ns < self.last_map_ns:
+            self.last_map_ns = stamp_ns
+            self.publish_map(stamp_ns)
+
+    def publish_map(self, stamp_ns: int) -> None:
+        if self.track is not None and len(self.track) >= 2:
+            self.track_channel.log(GeoJson(geojson=live_view.track_geojson(self.track.points)), log_time=stamp_ns)
+        if self.lines:
+            self.line_channel.log(GeoJson(geojson=live_view.lines_geojson(self.lines, self.active_line_id)),
+                                  log_time=stamp_ns)
+
+    # --- plots and state ---------------------------------------------------------
+
+    def on_track_error(self, msg: TrackError) -> None:
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        self._log(live_view.CROSS_TRACK_TOPIC, live_view.cross_track_payload(
+            stamp_s=stamp_ns / 1e9, cross_track_m=msg.cross_track_m, azimuth_error_rad=msg.azimuth_error_rad,
+            along_track_m=msg.along_track_m, speed_mps=msg.speed_mps, valid=msg.valid, line_id=msg.line_id,
+            phase=msg.phase, position_source=msg.position_source, fix_lost_s=msg.fix_lost_s,
+        ), stamp_ns)
+        self.counts["track_errors"] += 1
+        if msg.line_id != 0 and msg.line_id != self.active_line_id:
+            self.active_line_id = int(msg.line_id)
+            self.publish_map(stamp_ns)
+
+    def on_rudder_angle(self, msg: RudderAngle) -> None:
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        period_ns = _ns(self.p["rudder_angle_period_s"])
+        if self.last_angle_ns is not None and 0 <= stamp_ns - self.last_angle_ns < period_ns:
+            return
+        self.last_angle_ns = stamp_ns
+        self._log(live_view.RUDDER_ANGLE_TOPIC,
+                  live_view.rudder_angle_payload(stamp_s=stamp_ns / 1e9, angle_rad=msg.angle_rad), stamp_ns)
+        self.counts["rudder_angles"] += 1
+
+    def on_rudder_command(self, msg: RudderCommand) -> None:
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        self._log(live_view.RUDDER_COMMAND_TOPIC, live_view.rudder_command_payload(
+            stamp_s=stamp_ns / 1e9, rate_rad_s=msg.rudder_rate_rad_s, mode=msg.mode, saturated=msg.saturated,
+        ), stamp_ns)
+        self.counts["rudder_commands"] += 1
+
+    def on_controller_state(self, msg: ControllerState) -> None:
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        self._log(live_view.CONTROLLER_STATE_TOPIC, live_view.controller_state_payload(
+            stamp_s=stamp_ns / 1e9, status=msg.status, status_message=msg.status_message, failsafe=msg.failsafe,
+            failsafe_reason=msg.failsafe_reason, saturated=msg.saturated, line_id=msg.line_id,
+            rudder_rate_command_rad_s=msg.rudder_rate_command_rad_s,
+        ), stamp_ns)
+        self.counts["states"] += 1
+
+
+LIVE_VIEW_SUBSCRIPTIONS = {
+    "/atlantis/gps/fix": 2, "/atlantis/gps/velocity": 1, "/atlantis/heading": 1, "/atlantis/track_error": 2,
+    "/atlantis/rudder/angle": 1, "/atlantis/rudder/command": 1, "/atlantis/controller/state": 1,
+}
+"""The subscriptions the two live-view nodes add to the graph (default namespace): a simulator that waits for
+'topic=count' subscribers before its first fix (plant_sim's start_after_subscribers) counts these too, or it
+could start before the GNC chain is wired. With use_sim_time each node also subscribes to /clock."""
+
+
+def live_view_nodes(params_dir: Path, *, lines_flat: Sequence[float], overlays: Sequence[Path] = (),
+                    port: int | None = None, use_sim_time: bool = False) -> list[NodeSpec]:
+    """The two live-view nodes of a run, for :meth:`atlantis_gnc.graph.NodeGraph.start`.
+
+    standard_views and foxglove_bridge with their parameter files (`overlays`
+    after them), the mission guidance gets (`lines_flat`: line_guidance's
+    `lines`), the bridge's `port` if given. Both take their stamps from their
+    messages and need no clock; `use_sim_time` makes them /clock subscribers
+    like the rest of a simulated graph (plant_sim's start_after_clock_subscribers
+    counts every process of the graph).
+    """
+    lines = [float(v) for v in lines_flat] or [0.0]
+    common: dict[str, object] = {"lines": lines, "use_sim_time": bool(use_sim_time)}
+    bridge = dict(common) if port is None else {**common, "port": int(port)}
+    return [
+        NodeSpec("atlantis_gnc", "standard_views", [params_dir / "standard_views.yaml", *overlays], common),
+        NodeSpec("atlantis_gnc", "foxglove_bridge", [params_dir / "foxglove_bridge.yaml", *overlays], bridge),
+    ]
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(FoxgloveBridgeNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,102 @@
+"""ilos_controller: the peer baseline of the comparisons, ILOS guidance with a speed-scheduled heading loop.
+
+Subscribes  /atlantis/track_error (atlantis_msgs/TrackError)
+Publishes   /atlantis/rudder/command (atlantis_msgs/RudderCommand), stamped
+            with the track error's stamp (the fix it answers)
+
+Not the product: the comparison controller of issue 12 (Børhaug, Pavlov and
+Pettersen's ILOS; atlantis_gnc.core.ilos), run in the lockstep graph in place
+of lqg_controller, on the same track errors, scenarios and seeds. Every new
+track error gets one command, a repeated one the same command again; done,
+invalid or non-finite inputs get the safe command (MODE_SAFE: the bridge
+centres the rudder). Failsafes beyond that are the product's
+(lqg_controller's), not this baseline's.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from rclpy.node import Node
+
+from atlantis_gnc.core.ilos import IlosDecision, IlosInput, IlosLoop, IlosParameters
+from atlantis_gnc.ros import (
+    COMMAND_QOS,
+    LOSSLESS_QOS,
+    ParameterSpec,
+    declare_parameters,
+    ns_to_stamp,
+    run_node,
+    stamp_to_ns,
+)
+from atlantis_msgs.msg import RudderCommand, TrackError
+
+__all__ = ["IlosControllerNode", "main", "PARAMETERS"]
+
+PARAMETERS = (
+    ParameterSpec("lookahead_s", 2.5, "ILOS lookahead time: Delta = lookahead_s V, s (0: the fixed lookahead_m)", 0.0, 30.0, read_only=True),
+    ParameterSpec("lookahead_m", 8.0, "ILOS fixed lookahead Delta when lookahead_s is 0, m", 0.5, 200.0, read_only=True),
+    ParameterSpec("integral_gain", 0.2, "ILOS integral gain sigma (dimensionless)", 0.0, 10.0, read_only=True),
+    ParameterSpec("heading_bandwidth_rad_s", 1.5, "heading loop bandwidth omega, rad/s", 0.01, 10.0, read_only=True),
+    ParameterSpec("heading_damping_s", 0.5, "heading loop derivative gain k_d, s", 0.0, 10.0, read_only=True),
+    ParameterSpec("derivative_filter_s", 0.5, "time constant of the heading error's derivative filter, s", 0.01, 10.0, read_only=True),
+    ParameterSpec("rudder_tracking_s", 0.4, "time constant of the rudder-rate command tracking the angle target, s", 0.01, 10.0, read_only=True),
+    ParameterSpec("rudder_angle_max_deg", 20.0, "rudder angle target limit, deg", 1.0, 30.0, read_only=True),
+    ParameterSpec("rudder_rate_limit_deg_s", 25.0, "rudder-rate command limit (the actuator's), deg/s", 1.0, 25.0, read_only=True),
+    ParameterSpec("speed_floor_mps", 1.0, "floor of the speed the heading gains are scheduled on, m/s", 0.1, 10.0, read_only=True),
+    ParameterSpec("lever_m", 3.62, "L of the yaw rate (V / L) delta, m", 0.5, 20.0, read_only=True),
+    ParameterSpec("cross_track_limit_m", 5.0, "cross-track error beyond this is clipped to it, m", 0.5, 100.0, read_only=True),
+    ParameterSpec("turn_rudder_angle_deg", 15.0, "rudder angle held during the open-loop turns between lines, deg", 0.0, 30.0, read_only=True),
+)
+
+_MODES = {"control": RudderCommand.MODE_CONTROL, "turn": RudderCommand.MODE_OPEN_LOOP, "safe": RudderCommand.MODE_SAFE}
+
+
+class IlosControllerNode(Node):
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("ilos_controller", **node_options)
+        p = declare_parameters(self, PARAMETERS)
+        params = IlosParameters(
+            lookahead_m=p["lookahead_m"], lookahead_s=p["lookahead_s"], integral_gain=p["integral_gain"],
+            heading_bandwidth_rad_s=p["heading_bandwidth_rad_s"], heading_damping_s=p["heading_damping_s"],
+            derivative_filter_s=p["derivative_filter_s"], rudder_tracking_s=p["rudder_tracking_s"],
+            rudder_angle_max_rad=math.radians(p["rudder_angle_max_deg"]),
+            rudder_rate_limit_rad_s=math.radians(p["rudder_rate_limit_deg_s"]), speed_floor_mps=p["speed_floor_mps"],
+            lever_m=p["lever_m"],
+        )
+        self.loop = IlosLoop(params, turn_rudder_angle_rad=math.radians(p["turn_rudder_angle_deg"]),
+                             cross_track_limit_m=p["cross_track_limit_m"])
+        self.last_command: RudderCommand | None = None
+        self.command_pub = self.create_publisher(RudderCommand, "/atlantis/rudder/command", LOSSLESS_QOS)
+        self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, COMMAND_QOS)
+        self.get_logger().info(f"ILOS baseline: {params}")
+
+    def on_track_error(self, msg: TrackError) -> None:
+        decision = self.loop.step(IlosInput(
+            stamp_ns=stamp_to_ns(msg.header.stamp), valid=bool(msg.valid), phase=int(msg.phase), line_id=int(msg.line_id),
+            cross_track_m=msg.cross_track_m, azimuth_error_rad=msg.azimuth_error_rad,
+            rudder_angle_rad=msg.rudder_angle_rad, speed_mps=msg.speed_mps, turn_direction=msg.turn_direction))
+        if decision is None:
+            if self.last_command is not None and msg.header.stamp == self.last_command.header.stamp:
+                self.command_pub.publish(self.last_command)  # the same track error again: the same answer
+            return
+        self.publish(decision)
+
+    def publish(self, d: IlosDecision) -> None:
+        cmd = RudderCommand()
+        cmd.header.stamp = ns_to_stamp(d.stamp_ns)
+        cmd.mode, cmd.rudder_rate_rad_s, cmd.saturated = _MODES[d.kind], float(d.rudder_rate_rad_s), bool(d.saturated)
+        self.command_pub.publish(cmd)
+        self.last_command = cmd
+
+    def on_shutdown(self) -> None:
+        self.publish(IlosDecision(self.get_clock().now().nanoseconds, 0.0, "safe", "controller shutting down"))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(IlosControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,13 @@
+"""The simulator's own exception types (each a ValueError: bad settings, never a bad run)."""
+
+from __future__ import annotations
+
+__all__ = ["FaultScheduleError", "SimModuleError"]
+
+
+class FaultScheduleError(ValueError):
+    """A fault-injection schedule (`faults.*`) that cannot be run as given."""
+
+
+class SimModuleError(ValueError):
+    """A simulated CAN module (rudder actuator, wing) given settings it cannot work with."""

@@ -1,0 +1,342 @@
+"""The foxglove_bridge node on real rclpy and DDS, and a WebSocket client speaking the Foxglove protocol to it.
+
+The client (the `websockets` package) connects as the Foxglove app does
+(subprotocol ``foxglove.sdk.v1``, foxglove-sdk's version of the Foxglove
+WebSocket protocol), reads serverInfo and advertise, subscribes to channels and
+decodes the message data (opcode 0x01, subscription id, log time, payload)
+that follows the ROS messages the test publishes. The server binds only to
+127.0.0.1. The node spins in a thread of its own; the test waits on
+conditions, never on time.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import struct
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import websockets
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import NavSatFix, NavSatStatus
+
+from atlantis_gnc.core import live_view
+from atlantis_gnc.core.geodesy import LocalTangentPlane
+from atlantis_gnc.graph import node_graph
+from atlantis_gnc.nodes.foxglove_bridge import LIVE_VIEW_SUBSCRIPTIONS, FoxgloveBridgeNode, live_view_nodes
+from atlantis_gnc.ros import COMMAND_QOS, SENSOR_STREAM_QOS, ns_to_stamp
+from atlantis_msgs.msg import ControllerState, Heading, RudderAngle, RudderCommand, TrackError
+
+SUBPROTOCOL = "foxglove.sdk.v1"
+ORIGIN = (36.8, -121.8)
+PLANE = LocalTangentPlane(*ORIGIN)
+T0 = 1_000 * 1_000_000_000
+PARAMS = Path(__file__).resolve().parent.parent / "params"
+LIVE_TOPICS = {live_view.LOCATION_TOPIC, live_view.TRACK_TOPIC, live_view.LINE_TOPIC, *live_view.JSON_SCHEMAS}
+
+
+def mission():
+    ends = [((0.0, 0.0), (500.0, 0.0)), ((500.0, 30.0), (0.0, 30.0))]
+    return [v for (a, b) in ends for v in (*PLANE.to_geodetic(*a)[:2], *PLANE.to_geodetic(*b)[:2])]
+
+
+def protobuf_fields(data: bytes) -> dict[int, object]:
+    """The top-level fields of a protobuf message: doubles (wire type 1) and bytes/strings (wire type 2)."""
+    fields: dict[int, object] = {}
+    i = 0
+
+    def varint() -> int:
+        nonlocal i
+        shift = value = 0
+        while True:
+            byte = data[i]
+            i += 1
+            value |= (byte & 0x7F) << shift
+            shift += 7
+            if not byte & 0x80:
+                return value
+
+    while i < len(data):
+        key = varint()
+        number, wire = key >> 3, key & 7
+        if wire == 0:
+            fields[number] = varint()
+        elif wire == 1:
+            fields[number] = struct.unpack_from("<d", data, i)[0]
+            i += 8
+        elif wire == 2:
+            n = varint()
+            fields[number] = data[i:i + n]
+            i += n
+        elif wire == 5:
+            i += 4
+        else:
+            raise AssertionError(f"unexpected protobuf wire type {wire}")
+    return fields
+
+
+class Spinner:
+    """The node and the test's probe, spun in a thread while the test's asyncio client talks to the server."""
+
+    def __init__(self, context, nodes):
+        self.executor = SingleThreadedExecutor(context=context)
+        for node in nodes:
+            self.executor.add_node(node)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.run, daemon=True)
+        self.thread.start()
+
+    def run(self):
+        while not self.stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(timeout=10.0)
+
+
+class Probe:
+    """Plays the bridge, guidance and the controller: publishes what the live view shows."""
+
+    def __init__(self, context):
+        self.node = Node("probe", context=context)
+        self.pubs = {
+            "fix": self.node.create_publisher(NavSatFix, "/atlantis/gps/fix", SENSOR_STREAM_QOS),
+            "error": self.node.create_publisher(TrackError, "/atlantis/track_error", COMMAND_QOS),
+            "angle": self.node.create_publisher(RudderAngle, "/atlantis/rudder/angle", SENSOR_STREAM_QOS),
+            "command": self.node.create_publisher(RudderCommand, "/atlantis/rudder/command", COMMAND_QOS),
+            "state": self.node.create_publisher(ControllerState, "/atlantis/controller/state", COMMAND_QOS),
+        }
+        self.step = 0
+
+    def publish_all(self):
+        """One more GNC step's messages (the stamps move on, so no rate limit hides them)."""
+        self.step += 1
+        stamp = ns_to_stamp(T0 + self.step * 200_000_000)
+        lat, lon, _ = PLANE.to_geodetic(100.0 + 2.0 * self.step, 1.5)
+        fix = NavSatFix(latitude=lat, longitude=lon, altitude=math.nan)
+        fix.header.stamp, fix.status.status = stamp, NavSatStatus.STATUS_GBAS_FIX
+        self.pubs["fix"].publish(fix)
+        error = TrackError(line_id=1, valid=True, cross_track_m=1.25, azimuth_error_rad=math.radians(-4.0),
+                           along_track_m=100.0, speed_mps=2.0, position_source=TrackError.SOURCE_DEAD_RECKONING,
+                           fix_lost_s=0.6)
+        error.header.stamp = stamp
+        self.pubs["error"].publish(error)
+        angle = RudderAngle(angle_rad=math.radians(3.0))
+        angle.header.stamp = stamp
+        self.pubs["angle"].publish(angle)
+        command = RudderCommand(mode=RudderCommand.MODE_SAFE, rudder_rate_rad_s=math.radians(-2.0), saturated=True)
+        command.header.stamp = stamp
+        self.pubs["command"].publish(command)
+        state = ControllerState(status=ControllerState.STATUS_ACTIVE, failsafe=ControllerState.FAILSAFE_HEADING_HOLD,
+                                failsafe_reason="fix lost 12.0 s", saturated=True, line_id=1)
+        state.header.stamp = stamp
+        self.pubs["state"].publish(state)
+
+
+async def handshake(url: str, want_topics: set[str], timeout_s: float = 30.0):
+    """Connect; return (socket, serverInfo, {topic: channel}) once every wanted channel is advertised."""
+    ws = await websockets.connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout_s, max_size=None)
+    info, channels = None, {}
+    async with asyncio.timeout(timeout_s):
+        while info is None or not want_topics <= set(channels):
+            message = await ws.recv()
+            if isinstance(message, bytes):
+                continue
+            data = json.loads(message)
+            if data["op"] == "serverInfo":
+                info = data
+            elif data["op"] == "advertise":
+                channels.update({c["topic"]: c for c in data["channels"]})
+    return ws, info, channels
+
+
+async def messages_until(ws, probe: Probe, subscriptions: dict[int, str], wanted, timeout_s: float = 30.0):
+    """Publish ROS messages until `wanted(got)` holds; return {topic: [(log_time, payload), ...]}."""
+    got: dict[str, list[tuple[int, bytes]]] = {topic: [] for topic in subscriptions.values()}
+    async with asyncio.timeout(timeout_s):
+        while not wanted(got):
+            probe.publish_all()
+            try:
+                message = await asyncio.wait_for(ws.recv(), timeout=0.2)
+            except TimeoutError:
+                continue
+            while True:
+                if isinstance(message, bytes) and message[0] == 0x01:
+                    _, sub_id, log_time = struct.unpack_from("<BIQ", message)
+                    got[subscriptions[sub_id]].append((log_time, message[13:]))
+                try:
+                    message = await asyncio.wait_for(ws.recv(), timeout=0.01)
+                except TimeoutError:
+                    break
+    return got
+
+
+def line_geojson(payload: bytes) -> dict:
+    return json.loads(protobuf_fields(payload)[1].decode())  # foxglove.GeoJSON: geojson = 1
+
+
+def line_1_active(got) -> bool:
+    return any(line_geojson(p)["features"][0]["properties"]["active"] for _, p in got[live_view.LINE_TOPIC])
+
+
+@pytest.fixture
+def bridge(ros_context):
+    node = FoxgloveBridgeNode(context=ros_context, parameter_overrides=[
+        Parameter("port", value=0), Parameter("lines", value=mission()), Parameter("map_period_s", value=0.0)])
+    probe = Probe(ros_context)
+    spinner = Spinner(ros_context, [node, probe.node])
+    try:
+        deadline = time.monotonic() + 20.0
+        while not all(p.get_subscription_count() > 0 for p in probe.pubs.values()):
+            assert time.monotonic() < deadline, "the bridge never subscribed"
+            time.sleep(0.01)  # waiting on discovery, a condition; the spinner thread does the work
+        yield node, probe
+    finally:
+        spinner.close()
+        node.destroy_node()
+        probe.node.destroy_node()
+
+
+def test_channels_advertised_and_messages_flow(bridge):
+    node, probe = bridge
+    assert node.p["host"] == "127.0.0.1"
+
+    async def session():
+        ws, info, channels = await handshake(f"ws://127.0.0.1:{node.port}", LIVE_TOPICS)
+        try:
+            assert ws.subprotocol == SUBPROTOCOL
+            assert info["name"] == "atlantis"
+            assert channels[live_view.LOCATION_TOPIC]["schemaName"] == "foxglove.LocationFix"
+            assert channels[live_view.LOCATION_TOPIC]["encoding"] == "protobuf"
+            assert channels[live_view.LINE_TOPIC]["schemaName"] == "foxglove.GeoJSON"
+            for topic, schema in live_view.JSON_SCHEMAS.items():
+                channel = channels[topic]
+                assert (channel["encoding"], channel["schemaEncoding"]) == ("json", "jsonschema")
+                assert set(json.loads(channel["schema"])["properties"]) == set(schema["properties"])
+            wanted = [live_view.LOCATION_TOPIC, live_view.LINE_TOPIC, live_view.CROSS_TRACK_TOPIC,
+                      live_view.RUDDER_ANGLE_TOPIC, live_view.RUDDER_COMMAND_TOPIC, live_view.CONTROLLER_STATE_TOPIC]
+            subscriptions = {i + 1: topic for i, topic in enumerate(wanted)}
+            await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": sub_id, "channelId": channels[topic]["id"]} for sub_id, topic in subscriptions.items()]}))
+            return await messages_until(ws, probe, subscriptions,
+                                        lambda got: all(got.values()) and line_1_active(got))
+        finally:
+            await ws.close()
+
+    everything = asyncio.run(session())
+    got = {topic: messages[0] for topic, messages in everything.items()}
+    log_time, xte = got[live_view.CROSS_TRACK_TOPIC]
+    xte = json.loads(xte)
+    assert log_time == round(xte["stamp_s"] * 1e9) and log_time > T0  # logged at the source message's stamp
+    assert xte["cross_track_m"] == 1.25 and xte["azimuth_error_deg"] == pytest.approx(-4.0)
+    assert xte["position_source"] == "DEAD_RECKONING" and xte["fix_lost_s"] == pytest.approx(0.6)
+    assert json.loads(got[live_view.RUDDER_ANGLE_TOPIC][1])["angle_deg"] == pytest.approx(3.0)
+    command = json.loads(got[live_view.RUDDER_COMMAND_TOPIC][1])
+    assert command["rate_deg_s"] == pytest.approx(-2.0) and command["mode"] == "SAFE" and command["saturated"]
+    state = json.loads(got[live_view.CONTROLLER_STATE_TOPIC][1])
+    assert (state["status"], state["failsafe"], state["failsafe_reason"], state["saturated"]) == (
+        "ACTIVE", "HEADING_HOLD", "fix lost 12.0 s", True)
+    fix = protobuf_fields(got[live_view.LOCATION_TOPIC][1])
+    lat, lon = fix[1], fix[2]  # foxglove.LocationFix: latitude = 1, longitude = 2
+    east, north, _ = PLANE.to_enu(lat, lon)
+    assert north == pytest.approx(1.5, abs=1e-3) and east > 100.0
+    lines = line_geojson(everything[live_view.LINE_TOPIC][-1][1])  # the track errors made line 1 active
+    assert [f["properties"]["line_id"] for f in lines["features"]] == [1, 2]
+    assert [f["properties"]["active"] for f in lines["features"]] == [True, False]
+
+
+def test_the_layout_opens_only_advertised_channels(bridge):
+    node, _ = bridge
+
+    async def session():
+        ws, _, channels = await handshake(f"ws://127.0.0.1:{node.port}", LIVE_TOPICS)
+        await ws.close()
+        return set(channels)
+
+    advertised = asyncio.run(session())
+    layout = json.loads((Path(__file__).resolve().parent.parent / "foxglove" / "atlantis_layout.json").read_text())
+    used = set()
+    for config in layout["configById"].values():
+        paths = [p["value"] for p in config.get("paths", [])] + [config.get("topicPath", ""), config.get("followTopic", "")]
+        used |= {path.split(".")[0] for path in paths if path}
+    assert used and used <= advertised
+
+
+def test_a_taken_port_is_one_clean_error(bridge, ros_context):
+    node, _ = bridge
+    with pytest.raises(OSError, match=f"foxglove_bridge cannot serve on 127.0.0.1:{node.port}"):
+        FoxgloveBridgeNode(context=ros_context, parameter_overrides=[Parameter("port", value=node.port)])
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_live_view_nodes_run_as_processes(e2e_env, ros_context, tmp_path):
+    """Both nodes as the demo starts them (their executables, parameter files, the mission), across processes."""
+    from sensor_msgs.msg import Imu
+
+    port = free_port()
+    probe = Node("probe", context=ros_context)
+    heading_pub = probe.create_publisher(Heading, "/atlantis/heading", SENSOR_STREAM_QOS)
+    imus: list[Imu] = []
+    probe.create_subscription(Imu, "/atlantis/imu", imus.append, 10)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(probe)
+    with node_graph(tmp_path / "logs", e2e_env) as graph:
+        for spec in live_view_nodes(PARAMS, lines_flat=mission(), port=port, use_sim_time=True):
+            graph.start(spec)
+        deadline = time.monotonic() + 60.0
+        while not imus:
+            assert time.monotonic() < deadline, graph.log_tail("standard_views")
+            graph.check_alive()
+            msg = Heading(yaw_rad=0.5, yaw_rate_rad_s=0.0)
+            msg.header.stamp = ns_to_stamp(T0)
+            heading_pub.publish(msg)
+            executor.spin_once(timeout_sec=0.1)
+
+        async def session():
+            async with asyncio.timeout(60.0):
+                while True:  # the process may not listen yet
+                    try:
+                        ws, info, channels = await handshake(f"ws://127.0.0.1:{port}", LIVE_TOPICS)
+                        break
+                    except OSError:
+                        graph.check_alive()
+                        await asyncio.sleep(0.2)
+            await ws.close()
+            return info, channels
+
+        # what a simulator waiting for its GNC chain's subscribers must count in
+        wanted = {**LIVE_VIEW_SUBSCRIPTIONS, "/clock": 2}
+        deadline = time.monotonic() + 60.0
+        while any(probe.count_subscribers(topic) < n for topic, n in wanted.items()):
+            assert time.monotonic() < deadline, {t: probe.count_subscribers(t) for t in wanted}
+            executor.spin_once(timeout_sec=0.1)
+        assert {t: probe.count_subscribers(t) for t in wanted} == wanted
+
+        info, channels = asyncio.run(session())
+        assert info["name"] == "atlantis" and set(channels) >= LIVE_TOPICS
+        assert 2.0 * math.atan2(imus[0].orientation.z, imus[0].orientation.w) == pytest.approx(0.5)
+        codes = graph.stop()
+    assert codes == {"standard_views": 0, "foxglove_bridge": 0}
+    probe.destroy_node()
+
+
+def test_parameters_live_or_read_only(bridge):
+    node, _ = bridge
+    assert not node.set_parameters([Parameter("host", value="0.0.0.0")])[0].successful  # read-only: bound at start
+    assert not node.set_parameters([Parameter("map_period_s", value=-1.0)])[0].successful
+    assert node.set_parameters([Parameter("rudder_angle_period_s", value=0.5)])[0].successful
+    assert node.p["rudder_angle_period_s"] == 0.5 and node.p["host"] == "127.0.0.1"  # what the next message uses

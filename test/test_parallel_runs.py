@@ -1,0 +1,50 @@
+"""Simulated runs side by side (atlantis_sim.parallel), each worker in a network namespace of its own.
+
+Two runs of the same scenario on the same udp_multicast group and port at the
+same time would hear each other's frames (two plants on one bus): the test
+runs the same lockstep scenario twice side by side, and an ILOS run beside
+them, and asserts that the two identical runs give identical samples and
+scores (nothing crossed), equal to a run of it alone.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from conftest import PARAMS
+
+from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
+from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_controller
+from atlantis_sim.closed_loop import Driver, SimRun, run_sim, straight_line
+from atlantis_sim.parallel import SimJob, can_isolate, run_jobs
+from atlantis_sim.workflow import ORIGIN_DEG
+
+pytestmark = pytest.mark.e2e
+
+
+def test_runs_side_by_side_do_not_hear_each_other_and_equal_a_run_alone(e2e_env, monkeypatch, tmp_path):
+    for key, value in e2e_env.items():
+        monkeypatch.setenv(key, value)
+    assert can_isolate(), "the tests run as root in a private namespace (make test): parallel runs must isolate"
+    controller = save_controller(tmp_path / "controller.yaml", design_controller(
+        discretize(normalized_kinematic_model()), cross_track_max=0.15, rudder_rate_max_rad_s=math.radians(25),
+        kind=ControllerKind.KINEMATIC_LQR))
+
+    def sim_run(driver: Driver = Driver.CONTROLLER) -> SimRun:
+        return SimRun(lines=[straight_line(ORIGIN_DEG, length_m=300.0)], duration_s=60.0, driver=driver,
+                      controller_file=controller if driver is Driver.CONTROLLER else None, settle_s=20.0,
+                      sim={"initial_north_m": 2.0, "plant.seed": 4}, wall_timeout_s=240.0)
+
+    domain = int(e2e_env["ROS_DOMAIN_ID"])
+    jobs = [SimJob(sim_run(), tmp_path / "a"), SimJob(sim_run(), tmp_path / "b"), SimJob(sim_run(Driver.ILOS), tmp_path / "c")]
+    a, b, ilos = run_jobs(jobs, params_dir=PARAMS, domain_id=domain, processes=2)
+    alone = run_sim(sim_run(), params_dir=PARAMS, log_dir=tmp_path / "alone", domain_id=domain)
+    for run in (a, b, ilos, alone):
+        assert run.score is not None and run.samples.lockstep_timeouts() == 0
+        assert set(run.exit_codes.values()) == {0}
+    assert a.samples.cross_track_m == b.samples.cross_track_m == alone.samples.cross_track_m
+    assert a.samples.true_cross_track_m == b.samples.true_cross_track_m == alone.samples.true_cross_track_m
+    assert a.score == b.score == alone.score
+    assert ilos.samples.commands_rad_s != a.samples.commands_rad_s  # the baseline steered, not a copy of the LQR
+    assert "ilos_controller" in ilos.exit_codes and "lqg_controller" not in ilos.exit_codes
