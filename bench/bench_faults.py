@@ -24,7 +24,7 @@ simulator's true state. Nothing is timed against a limit.
      can change it while no frame comes, but the rudder's angle limit, which stops it: rate 0).
 
    The supervisor restarts each killed node (after 0.1 s; the bridge after 1 s, so that the actuator's own
-   action shows); the next trial waits until CONTROL frames flow again. The time from the kill to the first
+   action shows); each trial starts once the last five commands on the bus were CONTROL frames. The time from the kill to the first
    CONTROL frame after the restart is printed too.
 2. **In lockstep** (atlantis_sim.fault_rig.lockstep_fault_run, the same run as test/test_faults.py, sim time):
    `gps_loss_60s` (a 60 s no-fix window: the largest |true yaw - line course| over the whole window (printed
@@ -45,7 +45,9 @@ simulator's true state. Nothing is timed against a limit.
 
     python3 scripts/atlantis.py bench faults [-- --trials 20 --soak-sim-s 3600]
 
-About 15 minutes on this 2-core machine with the defaults (the wall-clock part alone: about 6 minutes).
+About 19 minutes on this 2-core machine with the defaults: the wall-clock part 9 (three minutes of GPS windows,
+60 kills and restarts), the two lockstep runs 1, the fuzz 1, the one-hour soak 9 (`--soak-sim-s 600`: about
+11 minutes in all); `--parts` runs some of them again, keeping the others' figures in the JSON file.
 """
 
 from __future__ import annotations
@@ -164,6 +166,12 @@ def kill_trial(graph: Any, bus: Any, probe: Probe, node: str, rng: random.Random
     from atlantis_sim.fault_rig import MODE_CONTROL, MODE_SAFE, first_after, last_before
 
     before = graph.restart_counts[node]
+
+    def in_control() -> bool:  # the loop is running: the last 5 commands on the bus were the controller's
+        recent = bus.of("RudderCommand", since_wall_s=time.time() - 2.0)[-5:]
+        return len(recent) == 5 and all(int(f.signals["mode"]) == MODE_CONTROL for f in recent)
+
+    pump(graph, in_control, 60.0)
     time.sleep(rng.uniform(0.0, 0.2))  # a random phase of the GNC period
     killed_wall = time.time()
     graph.kill(node)

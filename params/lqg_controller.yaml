@@ -8,7 +8,7 @@
     cross_track_limit_m: 5.0     # m, larger cross-track errors are clipped to this before the controller
     turn_rudder_angle_deg: 15.0  # deg, rudder held during the open-loop turns between lines
     max_gap_periods: 3           # GNC periods without a usable track error predicted through (the hold), then the safe command
-    actuator_timeout_s: 0.5      # s, the actuator keeps the last command this long (the DBC's contract)
+    actuator_timeout_s: 0.3      # s, the actuator keeps the last command this long (the DBC's contract)
     # failsafe on a lost fix (dead-reckoned track errors from line_guidance), stages by the time since the last good fix
     on_fix_lost: dead_reckon     # first stage: dead_reckon | heading_hold | centre
     dead_reckoning_max_s: 2.0    # s, LQG on the dead-reckoned cross-track up to this (a dropout); then the heading hold

@@ -26,7 +26,8 @@
     start_after_clock_subscribers: 0  # wait for this many /clock subscribers (the sim-time nodes) before starting
     start_after_truth_subscribers: 0  # and for this many true-state subscribers (a scorer)
     start_timeout_s: 20.0        # s (wall), start anyway after this
-    command_timeout_s: 0.5       # s (sim), without a valid command the rudder actuator centres on its own (the DBC's contract):
+    command_timeout_s: 0.3       # s (sim), without a valid command the rudder actuator centres on its own (the DBC's contract:
+                                 #   0.3 s, so the bridge gone, the rudder starts to centre within 0.4 s of its last frame):
     actuator_centring_time_constant_s: 0.5   # s, rate = clip(-angle / this, +-actuator_centring_rate_max_rad_s)
     actuator_centring_rate_max_rad_s: 0.174533  # rad/s (10 deg/s)
     module_refusal_window_s: 1.0 # s (sim), heartbeat status 2 this long after a module refused a command frame

@@ -64,7 +64,7 @@ def test_the_controller_node_refuses_a_bad_file_with_one_error_line(e2e_env, tmp
                            f"controller_file:={path}"], env=e2e_env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
-    assert lines == [lines[0]] and lines[0].startswith("error: controller file rejected: "), proc.stderr
+    assert lines == [lines[0]] and lines[0].startswith("lqg_controller: error: controller file rejected: "), proc.stderr
     assert message in lines[0] and "Traceback" not in proc.stderr
 
 

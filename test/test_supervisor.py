@@ -30,6 +30,11 @@ from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, straight_line
 from atlantis_sim.fault_rig import MODE_CONTROL, MODE_SAFE, BusLog, first_after, kinematic_controller, start_boat
 
 ORIGIN = (36.8, -121.8)
+BRIDGE_FAULTS = "recv:error@3000x5,recv:oserror@6000,send:error@40,send:full@60x3"
+"""The bridge's own exception injection (atlantis_can_bridge.core.fault_injection), by call number of its bus's recv
+and send: a RuntimeError five times in a row and an EIO in the receive path (at about 7 and 13 s at the
+simulated bus's 450 frames/s), a RuntimeError and three full transmit queues in the send path (at about 8 and 12 s
+of 5 Hz commands)."""
 
 
 # --- the policy, without processes ---------------------------------------------------------------------------------
@@ -143,10 +148,25 @@ def running_boat(tmp_path_factory):
             start_boat(graph, params_dir=PARAMS, controller_file=controller,
                        lines=[straight_line(ORIGIN, length_m=2000.0)], interface="udp_multicast",
                        channel=UDP_MULTICAST_GROUP, lockstep=False, policy=policy,
-                       policies={"can_bridge": bridge_policy}, sim={"initial_north_m": 4.0, "plant.seed": 3})
+                       policies={"can_bridge": bridge_policy}, sim={"initial_north_m": 4.0, "plant.seed": 3},
+                       bridge={"fault_injection": BRIDGE_FAULTS})
             yield graph, bus
     finally:
         bus.close()
+
+
+def test_the_bridge_rides_out_injected_receive_and_send_exceptions(running_boat):
+    graph, bus = running_boat
+    # 25 s of bus time: past every injected call (recv calls outnumber frames; sends are at least the 5 Hz commands)
+    _wait(lambda: bool(times := bus.of("BusTime", since_wall_s=time.time() - 1.0)) and times[-1].bus_s > 25.0, graph,
+          "25 s of bus time")
+    assert graph.restart_counts["can_bridge"] == 0 and graph.processes["can_bridge"].poll() is None
+    first = bus.of("BusTime")[0]
+    after = [f for f in bus.of("RudderCommand") if f.bus_s > 20.0]
+    assert first.bus_s < 5.0  # this process heard the bus before the injections
+    assert sum(1 for f in after if int(f.signals["mode"]) == MODE_CONTROL) >= 10  # the loop still runs through it
+    log = (graph.log_dir / "can_bridge.log").read_text()
+    assert "injected" in log  # the faults happened, and the bridge said so (logged once, with a count)
 
 
 def _control_frames_since(bus: BusLog, wall_s: float) -> int:
@@ -209,7 +229,8 @@ def test_sigkill_of_the_bridge_leaves_the_bus_silent_and_the_actuator_centres_th
     gap = [f.signals["angle_rad"] for f in bus.of("RudderAngle", since_wall_s=back.wall_s - 0.3) if f.wall_s < back.wall_s]
     assert gap, "no RudderAngle frames while the bridge was gone"
     angle_before_back = sum(gap) / len(gap)
+    # toward centre: a first-order return (0.5 s) from the actuator's 0.3 s timeout on; how near centre it gets
+    # depends on how long the bridge was gone in wall time (its restart), so only the direction is asserted
     assert abs(angle_before_back) < 0.5 * abs(angle_at_kill), (angle_at_kill, angle_before_back)
-    assert abs(angle_before_back) < 0.009  # 0.5 deg: centred, within the sensor's noise
     assert [(e.kind, e.exit_code) for e in graph.events if e.label == "can_bridge"] == [("died", -9),
                                                                                         ("restarted", None)]

@@ -79,42 +79,56 @@ from atlantis_msgs.msg import ApparentWind, Heading, RudderAngle, RudderCommand,
 
 __all__ = ["CanBridgeNode", "main", "PARAMETERS", "GPS_FIX_STATUS", "SENSOR_TOPICS"]
 
+_LIVE = " (live)"
+_BUS = "read-only: the bus is opened at start"
+_TIMERS = "read-only: its timer is created at start"
+_LINK = "read-only: the bus link's back-off is set up at start"
+
 PARAMETERS = (
-    ParameterSpec("interface", "socketcan", "python-can interface: socketcan on the boat, virtual or udp_multicast in tests", read_only=True),
-    ParameterSpec("channel", "can0", "python-can channel (can0, vcan0, a virtual channel name, a multicast group)", read_only=True),
-    ParameterSpec("bitrate", 1_000_000, "CAN bitrate, bit/s (interfaces that set it; socketcan's is set with ip link)", 10_000, 1_000_000, read_only=True),
-    ParameterSpec("dbc_file", "", "CAN database; empty for the one shipped in atlantis_can_bridge/data", read_only=True),
+    ParameterSpec("interface", "socketcan", f"python-can interface: socketcan on the boat, virtual or udp_multicast in tests "
+                  f"({_BUS})", read_only=True),
+    ParameterSpec("channel", "can0", f"python-can channel (can0, vcan0, a virtual channel name, a multicast group) ({_BUS})",
+                  read_only=True),
+    ParameterSpec("bitrate", 1_000_000, f"CAN bitrate, bit/s (interfaces that set it; socketcan's is set with ip link) ({_BUS})",
+                  10_000, 1_000_000, read_only=True),
+    ParameterSpec("dbc_file", "", "CAN database; empty for the one shipped in atlantis_can_bridge/data "
+                  "(read-only: the database is loaded at start)", read_only=True),
     ParameterSpec("command_timeout_s", 0.3, "deadline after the last valid rudder command: then the bridge sends MODE_SAFE "
-                  "(centring) on its own, s", 0.05, 10.0, read_only=True),
-    ParameterSpec("command_max_age_s", 1.0, "a rudder or wing command whose stamp is older is refused, s", 0.05, 10.0),
+                  f"(centring) on its own, s ({_TIMERS})", 0.05, 10.0, read_only=True),
+    ParameterSpec("command_max_age_s", 1.0, "a rudder or wing command whose stamp is older is refused, s "
+                  "(read-only: the command gates are built at start)", 0.05, 10.0, read_only=True),
     ParameterSpec("centre_time_constant_s", 1.0, "centring law tau: rate = -angle / tau (bounded), s; at least the "
-                  "command cycle (0.2 s) so it never overshoots centre", 0.2, 10.0, read_only=True),
-    ParameterSpec("centre_rate_max_rad_s", 0.1745, "bound on the centring rate, rad/s (0.1745 = 10 deg/s)", 0.001, 0.4364,
+                  "command cycle (0.2 s) so it never overshoots centre" + _LIVE, 0.2, 10.0),
+    ParameterSpec("centre_rate_max_rad_s", 0.1745, "bound on the centring rate, rad/s (0.1745 = 10 deg/s)" + _LIVE,
+                  0.001, 0.4364),
+    ParameterSpec("centre_deadband_rad", 0.0175, "no centring within this angle of centre, rad (0.0175 = 1 deg: 5 sigma of "
+                  "the sensor noise)" + _LIVE, 0.0, 0.1),
+    ParameterSpec("centre_angle_max_age_s", 0.1, "a measured rudder angle older than this is not used: centring rate 0, s"
+                  + _LIVE, 0.01, 5.0),
+    ParameterSpec("command_loss_feather_s", 5.0, f"after this long without a valid rudder command the wing is feathered, s "
+                  f"({_TIMERS})", 0.1, 600.0, read_only=True),
+    ParameterSpec("diagnostics_period_s", 1.0, f"period of /diagnostics, s ({_TIMERS})", 0.1, 10.0, read_only=True),
+    ParameterSpec("reconnect_initial_s", 0.1, f"first delay before reopening a lost bus, s (doubles per back-off step) "
+                  f"({_LINK})", 0.01, 10.0, read_only=True),
+    ParameterSpec("reconnect_max_s", 5.0, f"longest delay between attempts to reopen the bus, s ({_LINK})", 0.1, 60.0,
                   read_only=True),
-    ParameterSpec("centre_deadband_rad", 0.0175, "no centring within this angle of centre, rad (0.0175 = 1 deg: 5 sigma of the sensor noise)", 0.0, 0.1,
-                  read_only=True),
-    ParameterSpec("centre_angle_max_age_s", 0.1, "a measured rudder angle older than this is not used: centring rate 0, s",
-                  0.01, 5.0, read_only=True),
-    ParameterSpec("command_loss_feather_s", 5.0, "after this long without a valid rudder command the wing is feathered, s",
-                  0.1, 600.0, read_only=True),
-    ParameterSpec("diagnostics_period_s", 1.0, "period of /diagnostics, s", 0.1, 10.0, read_only=True),
-    ParameterSpec("reconnect_initial_s", 0.1, "first delay before reopening a lost bus, s (doubles per back-off step)", 0.01, 10.0, read_only=True),
-    ParameterSpec("reconnect_max_s", 5.0, "longest delay between attempts to reopen the bus, s", 0.1, 60.0, read_only=True),
     ParameterSpec("healthy_reset_s", 10.0, "the back-off returns to its first step only after the bus has been this long "
-                  "without an error, s", 0.1, 3600.0, read_only=True),
+                  f"without an error, s ({_LINK})", 0.1, 3600.0, read_only=True),
     ParameterSpec("errors_to_reopen", 3, "consecutive receive failures (or interface-down send failures) that make the "
-                  "bridge reopen the bus", 1, 1000, read_only=True),
-    ParameterSpec("bus_off_reopen_s", 1.0, "a bus-off (error frame) not cleared for this long makes the bridge reopen the bus, s",
-                  0.01, 60.0, read_only=True),
-    ParameterSpec("receive_timeout_s", 0.05, "bound on one wait for a frame (how fast the thread sees shutdown), s", 0.001, 1.0, read_only=True),
-    ParameterSpec("send_timeout_s", 0.01, "bound on one send (a full transmit queue fails after it), s", 0.0, 1.0, read_only=True),
+                  f"bridge reopen the bus ({_LINK})", 1, 1000, read_only=True),
+    ParameterSpec("bus_off_reopen_s", 1.0, "a bus-off (error frame) not cleared for this long makes the bridge reopen the "
+                  f"bus, s ({_LINK})", 0.01, 60.0, read_only=True),
+    ParameterSpec("receive_timeout_s", 0.05, "bound on one wait for a frame (how fast the thread sees shutdown), s "
+                  "(read-only: the receive thread takes it at start)", 0.001, 1.0, read_only=True),
+    ParameterSpec("send_timeout_s", 0.01, "bound on one send (a full transmit queue fails after it), s" + _LIVE, 0.0, 1.0),
     ParameterSpec("receive_buffer_bytes", 4_194_304, "kernel receive buffer asked for on the bus socket, bytes: bursts "
-                  "wait there instead of being dropped", 65_536, 268_435_456, read_only=True),
+                  f"wait there instead of being dropped ({_BUS})", 65_536, 268_435_456, read_only=True),
     ParameterSpec("stamp_source", "auto", "frame stamps: receive_time, bus_time (the last BusTime frame) or auto "
-                  "(bus_time on sim time, else receive_time)", read_only=True),
-    ParameterSpec("gps_position_std_m", 0.36, "GPS position standard deviation reported in NavSatFix covariance, m", 0.0, 100.0),
+                  "(bus_time on sim time, else receive_time) (read-only: the stamping is chosen at start)", read_only=True),
+    ParameterSpec("gps_position_std_m", 0.36, "GPS position standard deviation reported in NavSatFix covariance, m" + _LIVE,
+                  0.0, 100.0),
     ParameterSpec("fault_injection", "", "tests only: faults injected into the bus's recv/send (core.fault_injection), "
-                  "e.g. recv:error@100x3; empty (the default) for none", read_only=True),
+                  f"e.g. recv:error@100x3; empty (the default) for none ({_BUS})", read_only=True),
 )
 
 GPS_FIX_STATUS = {0: NavSatStatus.STATUS_NO_FIX, 1: NavSatStatus.STATUS_FIX, 2: NavSatStatus.STATUS_GBAS_FIX,
@@ -158,7 +172,7 @@ class CanBridgeNode(Node):
         """`on_fatal` is called (from the dying thread) when the receive thread dies; main() makes the process
         stop and exit non-zero, a test checks the report."""
         super().__init__("can_bridge", **node_options)
-        p = declare_parameters(self, PARAMETERS)
+        p = declare_parameters(self, PARAMETERS, apply=self.apply_parameters)
         self.p = p
         self.on_fatal = on_fatal
         self.fatal: str = ""
@@ -180,13 +194,9 @@ class CanBridgeNode(Node):
         self.pending_fix: tuple[DecodedFrame, Time] | None = None
         self.gps_epoch_ns = round(0.5 * self.codec.cycle_time_s("GPS_Position") * 1e9)  # same epoch: within half a cycle
         self.command_cycle_s = self.codec.cycle_time_s(RUDDER_COMMAND)
-        if p["centre_time_constant_s"] < self.command_cycle_s:
-            raise ValueError(f"parameter centre_time_constant_s must be at least the command cycle "
-                             f"({self.command_cycle_s:g} s) or the rudder overshoots centre; found {p['centre_time_constant_s']}")
         low, high = self.codec.signal_range(RUDDER_COMMAND, "rudder_rate_rad_s")
         self.gate = RudderCommandGate(min(-low, high), p["command_timeout_s"], p["command_max_age_s"])
-        self.centring = CentringLaw(p["centre_time_constant_s"], p["centre_rate_max_rad_s"], p["centre_deadband_rad"],
-                                    p["centre_angle_max_age_s"])
+        self.centring = self.centring_law(p)
         self.rudder_angle: tuple[float, float] | None = None  # (angle rad, its stamp s on the bridge's clock)
         self.command_loss = False  # the bridge sends MODE_SAFE on its own
         self.command_loss_since_s = -math.inf
@@ -501,6 +511,21 @@ class CanBridgeNode(Node):
         return publish
 
     # --- rudder commands -> frames -----------------------------------------
+
+    def centring_law(self, p: dict[str, Any]) -> CentringLaw:
+        """The centring law the parameters ask for; ValueError naming the bad one."""
+        if p["centre_time_constant_s"] < self.command_cycle_s:
+            raise ValueError(f"parameter centre_time_constant_s must be at least the command cycle "
+                             f"({self.command_cycle_s:g} s) or the rudder overshoots centre; found {p['centre_time_constant_s']}")
+        return CentringLaw(p["centre_time_constant_s"], p["centre_rate_max_rad_s"], p["centre_deadband_rad"],
+                           p["centre_angle_max_age_s"])
+
+    def apply_parameters(self, p: dict[str, Any], changed: frozenset[str]) -> None:
+        """A set of live parameters, checked as at start, in force from the next command or fix (ValueError: refused).
+
+        gps_position_std_m and send_timeout_s are read where they are used."""
+        self.centring = self.centring_law(p)
+        self.get_logger().info("parameters set: " + ", ".join(f"{name} = {p[name]!r}" for name in sorted(changed)))
 
     def centring_rate(self) -> CentringRate:
         """The centring law on the latest measured rudder angle (rate 0 when it is stale or missing)."""

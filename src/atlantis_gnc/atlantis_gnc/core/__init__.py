@@ -19,6 +19,14 @@ Modules, one concept each:
 - :mod:`.pacing`, :mod:`.sample_sync` the fix that paces a GNC step, the samples that belong to it
 - :mod:`.control_loop`  the controller's step by stamps (gaps, duplicates, holds, resets, turns)
 - :mod:`.geodesy`, :mod:`.guidance` line geometry and the mission
+- :mod:`.mission`       SetMission's checks (limits of the tangent plane, counts)
+- :mod:`.dead_reckoning`, :mod:`.fix_gate` cross-track through a lost fix, the outlier gate
+- :mod:`.failsafe`, :mod:`.heading_hold`, :mod:`.innovation_gate` the controller's staged failsafes
+- :mod:`.contract`      the GNC period and the actuator's rate limit, shared by files and nodes
+- :mod:`.files`, :mod:`.bags` checked YAML files, bags read with clean errors
+- :mod:`.bag_writer`, :mod:`.recording` crash-safe, split rosbag2 bags with their QoS, the clock gate
+- :mod:`.replay`        a recorded field log through a controller
+- :mod:`.views`, :mod:`.live_view` standard messages (Imu, Odometry, Path) and the Foxglove channels
 """
 
 from .errors import (

@@ -177,7 +177,7 @@ class ControlLoop:
 
     def __init__(self, design: ControllerDesign, *, cross_track_limit_m: float = 5.0,
                  turn_rudder_angle_rad: float = math.radians(15.0), stale_after_s: float = 0.5,
-                 max_gap_periods: int = 3, actuator_timeout_s: float = 0.5,
+                 max_gap_periods: int = 3, actuator_timeout_s: float = 0.3,
                  failsafe: FailsafePolicy | None = None, heading_hold: HeadingHoldSettings | None = None,
                  innovation_gate: InnovationGate | None = None, rudder_trim_time_constant_s: float = 20.0) -> None:
         if max_gap_periods < 0:

@@ -56,14 +56,14 @@ _LIVE = " (live)"
 PARAMETERS = (
     ParameterSpec("host", "127.0.0.1", "address the WebSocket server binds to: 127.0.0.1 serves this machine only; "
                   "0.0.0.0 every network the machine is on (read-only: the server starts once)", read_only=True),
-    ParameterSpec("port", 8765, "TCP port of the WebSocket server; 0: any free port, logged (read-only)",
+    ParameterSpec("port", 8765, "TCP port of the WebSocket server; 0: any free port, logged (read-only: the server starts once)",
                   0, 65535, read_only=True),
-    ParameterSpec("server_name", "atlantis", "the name the server gives Foxglove (read-only)", read_only=True),
+    ParameterSpec("server_name", "atlantis", "the name the server gives Foxglove (read-only: the server starts once)", read_only=True),
     ParameterSpec("lines", [0.0], "the mission as line_guidance gets it: lat_a, lon_a, lat_b, lon_b (deg) per line; "
-                  "[0.0] for none (read-only)", read_only=True),
-    ParameterSpec("track_max_points", 2000, "points of the GPS track at most, the oldest dropped (read-only)",
+                  "[0.0] for none (read-only: the map is drawn from it at start)", read_only=True),
+    ParameterSpec("track_max_points", 2000, "points of the GPS track at most, the oldest dropped (read-only: the track is sized at start)",
                   2, 1_000_000, read_only=True),
-    ParameterSpec("track_min_spacing_m", 1.0, "a track point is kept this far from the last one kept, m (read-only)",
+    ParameterSpec("track_min_spacing_m", 1.0, "a track point is kept this far from the last one kept, m (read-only: the track is set up at start)",
                   0.0, 1000.0, read_only=True),
     ParameterSpec("map_period_s", 1.0, "the track and the lines are sent once per this much fix time, s" + _LIVE,
                   0.0, 60.0),

@@ -34,20 +34,22 @@ from atlantis_msgs.msg import RudderCommand, TrackError
 
 __all__ = ["IlosControllerNode", "main", "PARAMETERS"]
 
+_LIVE = " (live)"
+
 PARAMETERS = (
-    ParameterSpec("lookahead_s", 2.5, "ILOS lookahead time: Delta = lookahead_s V, s (0: the fixed lookahead_m)", 0.0, 30.0, read_only=True),
-    ParameterSpec("lookahead_m", 8.0, "ILOS fixed lookahead Delta when lookahead_s is 0, m", 0.5, 200.0, read_only=True),
-    ParameterSpec("integral_gain", 0.2, "ILOS integral gain sigma (dimensionless)", 0.0, 10.0, read_only=True),
-    ParameterSpec("heading_bandwidth_rad_s", 1.5, "heading loop bandwidth omega, rad/s", 0.01, 10.0, read_only=True),
-    ParameterSpec("heading_damping_s", 0.5, "heading loop derivative gain k_d, s", 0.0, 10.0, read_only=True),
-    ParameterSpec("derivative_filter_s", 0.5, "time constant of the heading error's derivative filter, s", 0.01, 10.0, read_only=True),
-    ParameterSpec("rudder_tracking_s", 0.4, "time constant of the rudder-rate command tracking the angle target, s", 0.01, 10.0, read_only=True),
-    ParameterSpec("rudder_angle_max_deg", 20.0, "rudder angle target limit, deg", 1.0, 30.0, read_only=True),
-    ParameterSpec("rudder_rate_limit_deg_s", 25.0, "rudder-rate command limit (the actuator's), deg/s", 1.0, 25.0, read_only=True),
-    ParameterSpec("speed_floor_mps", 1.0, "floor of the speed the heading gains are scheduled on, m/s", 0.1, 10.0, read_only=True),
-    ParameterSpec("lever_m", 3.62, "L of the yaw rate (V / L) delta, m", 0.5, 20.0, read_only=True),
-    ParameterSpec("cross_track_limit_m", 5.0, "cross-track error beyond this is clipped to it, m", 0.5, 100.0, read_only=True),
-    ParameterSpec("turn_rudder_angle_deg", 15.0, "rudder angle held during the open-loop turns between lines, deg", 0.0, 30.0, read_only=True),
+    ParameterSpec("lookahead_s", 2.5, "ILOS lookahead time: Delta = lookahead_s V, s (0: the fixed lookahead_m)" + _LIVE, 0.0, 30.0),
+    ParameterSpec("lookahead_m", 8.0, "ILOS fixed lookahead Delta when lookahead_s is 0, m" + _LIVE, 0.5, 200.0),
+    ParameterSpec("integral_gain", 0.2, "ILOS integral gain sigma (dimensionless)" + _LIVE, 0.0, 10.0),
+    ParameterSpec("heading_bandwidth_rad_s", 1.5, "heading loop bandwidth omega, rad/s" + _LIVE, 0.01, 10.0),
+    ParameterSpec("heading_damping_s", 0.5, "heading loop derivative gain k_d, s" + _LIVE, 0.0, 10.0),
+    ParameterSpec("derivative_filter_s", 0.5, "time constant of the heading error's derivative filter, s" + _LIVE, 0.01, 10.0),
+    ParameterSpec("rudder_tracking_s", 0.4, "time constant of the rudder-rate command tracking the angle target, s" + _LIVE, 0.01, 10.0),
+    ParameterSpec("rudder_angle_max_deg", 20.0, "rudder angle target limit, deg" + _LIVE, 1.0, 30.0),
+    ParameterSpec("rudder_rate_limit_deg_s", 25.0, "rudder-rate command limit (the actuator's), deg/s" + _LIVE, 1.0, 25.0),
+    ParameterSpec("speed_floor_mps", 1.0, "floor of the speed the heading gains are scheduled on, m/s" + _LIVE, 0.1, 10.0),
+    ParameterSpec("lever_m", 3.62, "L of the yaw rate (V / L) delta, m" + _LIVE, 0.5, 20.0),
+    ParameterSpec("cross_track_limit_m", 5.0, "cross-track error beyond this is clipped to it, m" + _LIVE, 0.5, 100.0),
+    ParameterSpec("turn_rudder_angle_deg", 15.0, "rudder angle held during the open-loop turns between lines, deg" + _LIVE, 0.0, 30.0),
 )
 
 _MODES = {"control": RudderCommand.MODE_CONTROL, "turn": RudderCommand.MODE_OPEN_LOOP, "safe": RudderCommand.MODE_SAFE}
@@ -56,21 +58,24 @@ _MODES = {"control": RudderCommand.MODE_CONTROL, "turn": RudderCommand.MODE_OPEN
 class IlosControllerNode(Node):
     def __init__(self, **node_options: Any) -> None:
         super().__init__("ilos_controller", **node_options)
-        p = declare_parameters(self, PARAMETERS)
-        params = IlosParameters(
-            lookahead_m=p["lookahead_m"], lookahead_s=p["lookahead_s"], integral_gain=p["integral_gain"],
-            heading_bandwidth_rad_s=p["heading_bandwidth_rad_s"], heading_damping_s=p["heading_damping_s"],
-            derivative_filter_s=p["derivative_filter_s"], rudder_tracking_s=p["rudder_tracking_s"],
-            rudder_angle_max_rad=math.radians(p["rudder_angle_max_deg"]),
-            rudder_rate_limit_rad_s=math.radians(p["rudder_rate_limit_deg_s"]), speed_floor_mps=p["speed_floor_mps"],
-            lever_m=p["lever_m"],
-        )
+        p = declare_parameters(self, PARAMETERS, apply=self.apply_parameters)
+        self.p = p
+        params = _ilos_parameters(p)
         self.loop = IlosLoop(params, turn_rudder_angle_rad=math.radians(p["turn_rudder_angle_deg"]),
                              cross_track_limit_m=p["cross_track_limit_m"])
         self.last_command: RudderCommand | None = None
         self.command_pub = self.create_publisher(RudderCommand, "/atlantis/rudder/command", LOSSLESS_QOS)
         self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, COMMAND_QOS)
         self.get_logger().info(f"ILOS baseline: {params}")
+
+    def apply_parameters(self, p: dict[str, Any], changed: frozenset[str]) -> None:
+        """A set of live parameters, checked as at start, in force from the next track error (ValueError: refused).
+
+        The integral and the derivative filter keep their state."""
+        self.loop.controller.params = _ilos_parameters(p)
+        self.loop.turn_rudder_angle_rad = math.radians(p["turn_rudder_angle_deg"])
+        self.loop.cross_track_limit_m = p["cross_track_limit_m"]
+        self.get_logger().info("parameters set: " + ", ".join(f"{name} = {p[name]!r}" for name in sorted(changed)))
 
     def on_track_error(self, msg: TrackError) -> None:
         decision = self.loop.step(IlosInput(
@@ -92,6 +97,18 @@ class IlosControllerNode(Node):
 
     def on_shutdown(self) -> None:
         self.publish(IlosDecision(self.get_clock().now().nanoseconds, 0.0, "safe", "controller shutting down"))
+
+
+def _ilos_parameters(p: dict[str, Any]) -> IlosParameters:
+    """The core's settings from the parameters; ValueError from its checks."""
+    return IlosParameters(
+        lookahead_m=p["lookahead_m"], lookahead_s=p["lookahead_s"], integral_gain=p["integral_gain"],
+        heading_bandwidth_rad_s=p["heading_bandwidth_rad_s"], heading_damping_s=p["heading_damping_s"],
+        derivative_filter_s=p["derivative_filter_s"], rudder_tracking_s=p["rudder_tracking_s"],
+        rudder_angle_max_rad=math.radians(p["rudder_angle_max_deg"]),
+        rudder_rate_limit_rad_s=math.radians(p["rudder_rate_limit_deg_s"]), speed_floor_mps=p["speed_floor_mps"],
+        lever_m=p["lever_m"],
+    )
 
 
 def main(args: list[str] | None = None) -> int:

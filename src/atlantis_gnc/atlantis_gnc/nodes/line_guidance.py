@@ -77,45 +77,76 @@ from atlantis_msgs.srv import SetMission
 
 __all__ = ["LineGuidanceNode", "main", "PARAMETERS"]
 
+_AT_START = "read-only: the sample synchronizer is built at start"
+_DR_AT_START = "read-only: the dead reckoner is built at start"
+_MISSION_AT_START = "read-only: the mission at start; send a new one with the set_mission service"
+_LIVE = " (live)"
+
 PARAMETERS = (
     ParameterSpec("gnc_period_s", 0.2, "GNC period, s (the paper: 5 Hz); a GPS fix at least this (less pace_tolerance_s) "
-                  "after the last pacing fix paces a step: with a 10 Hz GPS every other fix", 0.01, 2.0, read_only=True),
-    ParameterSpec("pace_tolerance_s", 0.05, "tolerance of the pacing rule, s (half the GPS period)", 0.0, 1.0, read_only=True),
-    ParameterSpec("sample_tolerance_s", 0.005, "a sample stamped within this after the fix counts as taken with it, s", 0.0, 0.1, read_only=True),
-    ParameterSpec("velocity_max_age_s", 0.15, "a GPS velocity older than this at the fix makes the step invalid, s", 0.01, 10.0, read_only=True),
-    ParameterSpec("rudder_max_age_s", 0.05, "a rudder angle older than this at the fix makes the step invalid, s", 0.01, 10.0, read_only=True),
-    ParameterSpec("heading_max_age_s", 0.05, "a heading older than this at the fix makes the step invalid, s", 0.01, 10.0, read_only=True),
-    ParameterSpec("frozen_after_s", 2.0, "a rudder angle or heading unchanged for this long is frozen (invalid), s; 0: no check", 0.0, 60.0, read_only=True),
-    ParameterSpec("sample_wait_timeout_s", 0.05, "longest wait for a fix's samples before the step goes with what it has, s "
-                  "(wall; in lockstep simulation long, params/sim.yaml, so a busy machine cannot change a step)", 0.001, 60.0, read_only=True),
-    ParameterSpec("speed_floor_mps", 1.0, "lower bound of the normalizing speed, m/s (eq. 26-27)", 0.1, 10.0),
-    ParameterSpec("normalization", "exact", "speed normalization: exact (Y/V^2, psi/V), paper (Y/V, psi/V) or none"),
-    ParameterSpec("min_course_speed_mps", 0.3, "below this speed the heading replaces the GPS course, m/s", 0.0, 5.0),
-    ParameterSpec("turn_capture_deg", 20.0, "a turn ends when the azimuth error to the next line is within this, deg", 1.0, 90.0),
-    ParameterSpec("lines", [0.0], "mission at start: lat_a, lon_a, lat_b, lon_b (deg) per line; [0.0] for none"),
-    ParameterSpec("loop", False, "start the mission again after its last line"),
-    ParameterSpec("water_speed_max_age_s", 0.05, "a water speed older than this at a dead-reckoned step makes it invalid, s",
+                  "after the last pacing fix paces a step: with a 10 Hz GPS every other fix "
+                  "(read-only: the controller's model is sampled at it)", 0.01, 2.0, read_only=True),
+    ParameterSpec("pace_tolerance_s", 0.05, f"tolerance of the pacing rule, s (half the GPS period) ({_AT_START})", 0.0, 1.0,
+                  read_only=True),
+    ParameterSpec("sample_tolerance_s", 0.005, f"a sample stamped within this after the fix counts as taken with it, s "
+                  f"({_AT_START})", 0.0, 0.1, read_only=True),
+    ParameterSpec("velocity_max_age_s", 0.15, f"a GPS velocity older than this at the fix makes the step invalid, s ({_AT_START})",
                   0.01, 10.0, read_only=True),
+    ParameterSpec("rudder_max_age_s", 0.05, f"a rudder angle older than this at the fix makes the step invalid, s ({_AT_START})",
+                  0.01, 10.0, read_only=True),
+    ParameterSpec("heading_max_age_s", 0.05, f"a heading older than this at the fix makes the step invalid, s ({_AT_START})",
+                  0.01, 10.0, read_only=True),
+    ParameterSpec("frozen_after_s", 2.0, f"a rudder angle or heading unchanged for this long is frozen (invalid), s; 0: no "
+                  f"check ({_AT_START})", 0.0, 60.0, read_only=True),
+    ParameterSpec("sample_wait_timeout_s", 0.05, "longest wait for a fix's samples before the step goes with what it has, s "
+                  "(wall; in lockstep simulation long, params/sim.yaml, so a busy machine cannot change a step)" + _LIVE,
+                  0.001, 60.0),
+    ParameterSpec("speed_floor_mps", 1.0, "lower bound of the normalizing speed, m/s (eq. 26-27)" + _LIVE, 0.1, 10.0),
+    ParameterSpec("normalization", "exact", "speed normalization: exact (Y/V^2, psi/V), paper (Y/V, psi/V) or none "
+                  "(live: the controller's model must use the same)"),
+    ParameterSpec("min_course_speed_mps", 0.3, "below this speed the heading replaces the GPS course, m/s" + _LIVE, 0.0, 5.0),
+    ParameterSpec("turn_capture_deg", 20.0, "a turn ends when the azimuth error to the next line is within this, deg" + _LIVE,
+                  1.0, 90.0),
+    ParameterSpec("lines", [0.0], f"mission at start: lat_a, lon_a, lat_b, lon_b (deg) per line; [0.0] for none "
+                  f"({_MISSION_AT_START})", read_only=True),
+    ParameterSpec("loop", False, f"start the mission at start again after its last line ({_MISSION_AT_START})", read_only=True),
+    ParameterSpec("water_speed_max_age_s", 0.05, f"a water speed older than this at a dead-reckoned step makes it invalid, s "
+                  f"({_AT_START})", 0.01, 10.0, read_only=True),
     ParameterSpec("fix_timeout_s", 0.08, "a step goes without a fix this long after the expected pacing fix, s (node clock); "
-                  "more than the GPS period (a fix one GPS period late still paces), and gnc_period_s + this under 0.4 s",
-                  0.01, 2.0, read_only=True),
+                  "more than the GPS period (a fix one GPS period late still paces), and gnc_period_s + this under 0.4 s"
+                  + _LIVE, 0.01, 2.0),
     ParameterSpec("dead_reckoning_max_gap_s", 0.5, "a gap between heading or water speed samples longer than this ends "
-                  "dead reckoning until the next good fix, s", 0.02, 10.0, read_only=True),
-    ParameterSpec("max_speed_mps", 6.0, "outlier gate: the boat's top speed over ground (current included), m/s", 0.1, 50.0,
-                  read_only=True),
+                  f"dead reckoning until the next good fix, s ({_DR_AT_START})", 0.02, 10.0, read_only=True),
+    ParameterSpec("max_speed_mps", 6.0, "outlier gate: the boat's top speed over ground (current included), m/s" + _LIVE,
+                  0.1, 50.0),
     ParameterSpec("outlier_sigma_factor", 5.0, "outlier gate: sigmas of the fixes' and the navigation's error added "
-                  "to the reachable distance", 0.5, 100.0, read_only=True),
-    ParameterSpec("navigation_sigma_m", 0.5, "outlier gate: navigation error between fixes not in their covariance, m", 0.0, 100.0,
-                  read_only=True),
-    ParameterSpec("default_fix_sigma_m", 2.5, "outlier gate: horizontal sigma of a fix without a covariance, m", 0.01, 100.0,
-                  read_only=True),
+                  "to the reachable distance" + _LIVE, 0.5, 100.0),
+    ParameterSpec("navigation_sigma_m", 0.5, "outlier gate: navigation error between fixes not in their covariance, m" + _LIVE,
+                  0.0, 100.0),
+    ParameterSpec("default_fix_sigma_m", 2.5, "outlier gate: horizontal sigma of a fix without a covariance, m" + _LIVE,
+                  0.01, 100.0),
     ParameterSpec("outlier_reaccept_count", 5, "outlier gate: this many consecutive refused fixes consistent with "
-                  "one another are a real jump and accepted", 1, 1000, read_only=True),
-    ParameterSpec("max_lines", MAX_LINES, "SetMission: most lines in a mission", 1, 100000, read_only=True),
+                  "one another are a real jump and accepted" + _LIVE, 1, 1000),
+    ParameterSpec("max_lines", MAX_LINES, "SetMission: most lines in a mission (read-only: a limit of the service, "
+                  "fixed at start)", 1, 100000, read_only=True),
     ParameterSpec("max_line_length_m", MAX_LINE_LENGTH_M, "SetMission: longest line (and gap between lines), m: the "
-                  "tangent plane's along-track error stays under 5 mm to 10 km (atlantis_gnc.core.mission)",
-                  1.0, 20000.0, read_only=True),
+                  "tangent plane's along-track error stays under 5 mm to 10 km (atlantis_gnc.core.mission) "
+                  "(read-only: a limit of the service, fixed at start)", 1.0, 20000.0, read_only=True),
 )
+
+
+def _normalization(p: dict[str, Any]) -> SpeedNormalization:
+    """The speed normalization the parameters ask for; ValueError naming the bad one."""
+    try:
+        kind = Normalization[str(p["normalization"]).upper()]
+    except KeyError as exc:
+        raise ValueError(f"parameter normalization must be exact, paper or none; found {p['normalization']!r}") from exc
+    return SpeedNormalization(kind, p["speed_floor_mps"])
+
+
+def _fix_gate(p: dict[str, Any]) -> FixGate:
+    return FixGate(max_speed_mps=p["max_speed_mps"], sigma_factor=p["outlier_sigma_factor"],
+                   navigation_sigma_m=p["navigation_sigma_m"], reaccept_count=p["outlier_reaccept_count"])
 
 _VELOCITY, _RUDDER, _HEADING, _WATER = "GPS velocity", "rudder angle", "heading", "water speed"
 _GATE_DECISIONS_KEPT = 8
@@ -188,13 +219,9 @@ class _MissionService:
 class LineGuidanceNode(Node):
     def __init__(self, **node_options: Any) -> None:
         super().__init__("line_guidance", **node_options)
-        p = declare_parameters(self, PARAMETERS)
-        try:
-            kind = Normalization[str(p["normalization"]).upper()]
-        except KeyError as exc:
-            raise ValueError(f"parameter normalization must be exact, paper or none; found {p['normalization']!r}") from exc
+        p = declare_parameters(self, PARAMETERS, apply=self.apply_parameters)
         self.p = p
-        self.normalization = SpeedNormalization(kind, p["speed_floor_mps"])
+        self.normalization = _normalization(p)
         self.min_course_speed_mps = p["min_course_speed_mps"]
         self.turn_capture_rad = math.radians(p["turn_capture_deg"])
         self.mission: Mission | None = None
@@ -218,8 +245,7 @@ class LineGuidanceNode(Node):
         )
         self.dead_reckoner = DeadReckoner(heading_max_gap_s=p["dead_reckoning_max_gap_s"],
                                           speed_max_gap_s=p["dead_reckoning_max_gap_s"])
-        self.gate = FixGate(max_speed_mps=p["max_speed_mps"], sigma_factor=p["outlier_sigma_factor"],
-                            navigation_sigma_m=p["navigation_sigma_m"], reaccept_count=p["outlier_reaccept_count"])
+        self.gate = _fix_gate(p)
         self.fix_timeout_ns = round(p["fix_timeout_s"] * 1e9)
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.sample_wait_timeout_s = p["sample_wait_timeout_s"]
@@ -240,6 +266,21 @@ class LineGuidanceNode(Node):
         self.create_subscription(WaterSpeed, "/atlantis/water_speed", self.on_water_speed, SENSOR_STREAM_QOS)
         self.publisher = self.create_publisher(TrackError, "/atlantis/track_error", LOSSLESS_QOS)
         self.missions = _MissionService(self, max_lines=p["max_lines"], max_line_length_m=p["max_line_length_m"])
+
+    def apply_parameters(self, p: dict[str, Any], changed: frozenset[str]) -> None:
+        """A set of live parameters, checked as at start, in force from the next step (ValueError: refused)."""
+        normalization = _normalization(p)
+        gate = _fix_gate(p)  # checks the gate's values; the running gate keeps its history
+        self.normalization = normalization
+        self.min_course_speed_mps = p["min_course_speed_mps"]
+        self.turn_capture_rad = self.missions.turn_capture_rad = math.radians(p["turn_capture_deg"])
+        if self.mission is not None:
+            self.mission.turn_capture_rad = self.turn_capture_rad
+        self.gate.max_speed_mps, self.gate.sigma_factor = gate.max_speed_mps, gate.sigma_factor
+        self.gate.navigation_sigma_m, self.gate.reaccept_count = gate.navigation_sigma_m, gate.reaccept_count
+        self.fix_timeout_ns = round(p["fix_timeout_s"] * 1e9)
+        self.sample_wait_timeout_s = p["sample_wait_timeout_s"]
+        self.get_logger().info("parameters set: " + ", ".join(f"{name} = {p[name]!r}" for name in sorted(changed)))
 
     def destroy_node(self) -> None:
         self.missions.close()

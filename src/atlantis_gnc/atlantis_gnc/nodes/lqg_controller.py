@@ -59,41 +59,64 @@ __all__ = ["LqgControllerNode", "main", "PARAMETERS"]
 _MIN_DELAY_NS = 1_000_000
 """A deadline already past fires this soon, ns (a timer needs a positive period)."""
 
+_LIVE = " (live)"
+_FILE = "read-only: the controller file is loaded at start"
+_HOLD = "read-only: the heading hold is designed at start"
+
 PARAMETERS = (
-    ParameterSpec("controller_file", "", "controller file written by `design` (YAML)", read_only=True),
-    ParameterSpec("stale_after_s", 0.5, "a track error older than this when it arrives is not used (the hold, then the safe command), s", 0.05, 10.0, read_only=True),
+    ParameterSpec("controller_file", "", f"controller file written by `design` (YAML) ({_FILE})", read_only=True),
+    ParameterSpec("stale_after_s", 0.5, "a track error older than this when it arrives is not used (the hold, then the safe "
+                  "command), s" + _LIVE, 0.05, 10.0),
     ParameterSpec("track_error_timeout_s", 0.33, "no track error this long after the last one's stamp: the safe command at "
-                  "once (a deadline timer); above a GNC period + line_guidance's fix_timeout_s, below two GNC periods, s",
-                  0.05, 10.0, read_only=True),
-    ParameterSpec("cross_track_limit_m", 5.0, "cross-track error beyond this is clipped to it before the controller, m", 0.5, 100.0, read_only=True),
-    ParameterSpec("turn_rudder_angle_deg", 15.0, "rudder angle held during the open-loop turns between lines, deg", 0.0, 30.0, read_only=True),
+                  "once (a deadline timer); above a GNC period + line_guidance's fix_timeout_s, below two GNC periods, s"
+                  + _LIVE, 0.05, 10.0),
+    ParameterSpec("cross_track_limit_m", 5.0, "cross-track error beyond this is clipped to it before the controller, m" + _LIVE,
+                  0.5, 100.0),
+    ParameterSpec("turn_rudder_angle_deg", 15.0, "rudder angle held during the open-loop turns between lines, deg" + _LIVE,
+                  0.0, 30.0),
     ParameterSpec("max_gap_periods", 3, "GNC periods without a usable measurement the estimator predicts through (the hold) "
-                  "before it resets and the safe command goes out", 0, 50, read_only=True),
-    ParameterSpec("actuator_timeout_s", 0.5, "the actuator keeps the last command this long (the DBC's contract), s", 0.05, 10.0, read_only=True),
-    ParameterSpec("on_fix_lost", "dead_reckon", "first stage on a dead-reckoned track error: dead_reckon | heading_hold | centre",
-                  read_only=True),
-    ParameterSpec("dead_reckoning_max_s", 2.0, "LQG on the dead-reckoned cross-track while fix_lost_s <= this, s", 0.0, 3600.0,
-                  read_only=True),
+                  "before it resets and the safe command goes out" + _LIVE, 0, 50),
+    ParameterSpec("actuator_timeout_s", 0.3, "the actuator keeps the last command this long (the DBC's contract), s "
+                  "(read-only: the actuator's contract, not a tuning)", 0.05, 10.0, read_only=True),
+    ParameterSpec("on_fix_lost", "dead_reckon", "first stage on a dead-reckoned track error: dead_reckon | heading_hold | "
+                  "centre" + _LIVE),
+    ParameterSpec("dead_reckoning_max_s", 2.0, "LQG on the dead-reckoned cross-track while fix_lost_s <= this, s" + _LIVE,
+                  0.0, 3600.0),
     ParameterSpec("heading_hold_max_s", 120.0, "heading hold while fix_lost_s <= this (counted from the fix loss), then the "
-                  "rudder centred and the wing feathered, s", 0.0, 3600.0, read_only=True),
-    ParameterSpec("heading_hold_lever_m", 0.0, "yaw lever L of the heading hold's design, m (0: from the controller's model)",
-                  0.0, 50.0, read_only=True),
-    ParameterSpec("heading_hold_natural_frequency_rad_s", 1.0, "heading hold's closed-loop natural frequency, rad/s", 0.05, 5.0,
+                  "rudder centred and the wing feathered, s (at least dead_reckoning_max_s)" + _LIVE, 0.0, 3600.0),
+    ParameterSpec("heading_hold_lever_m", 0.0, f"yaw lever L of the heading hold's design, m (0: from the controller's model) "
+                  f"({_HOLD})", 0.0, 50.0, read_only=True),
+    ParameterSpec("heading_hold_natural_frequency_rad_s", 1.0, f"heading hold's closed-loop natural frequency, rad/s ({_HOLD})",
+                  0.05, 5.0, read_only=True),
+    ParameterSpec("heading_hold_damping_ratio", 0.7, f"heading hold's closed-loop damping ratio ({_HOLD})", 0.1, 3.0,
                   read_only=True),
-    ParameterSpec("heading_hold_damping_ratio", 0.7, "heading hold's closed-loop damping ratio", 0.1, 3.0, read_only=True),
-    ParameterSpec("heading_hold_rudder_angle_max_deg", 10.0, "largest rudder angle the heading hold asks for, deg", 1.0, 25.0,
-                  read_only=True),
+    ParameterSpec("heading_hold_rudder_angle_max_deg", 10.0, f"largest rudder angle the heading hold asks for, deg ({_HOLD})",
+                  1.0, 25.0, read_only=True),
     ParameterSpec("heading_hold_rudder_time_constant_s", 0.4, "how fast the heading hold's rate command closes on its rudder "
-                  "angle, s (at least one GNC period)", 0.2, 5.0, read_only=True),
+                  f"angle, s (at least one GNC period) ({_HOLD})", 0.2, 5.0, read_only=True),
     ParameterSpec("rudder_trim_time_constant_s", 20.0, "averaging time of the rudder angle on GPS tracking, fed forward by "
-                  "the heading hold, s", 1.0, 600.0, read_only=True),
-    ParameterSpec("innovation_gate_cross_track_m", 2.0, "cross-track innovation beyond this is not used (predicted), m",
-                  0.1, 100.0, read_only=True),
-    ParameterSpec("innovation_gate_azimuth_deg", 30.0, "azimuth innovation beyond this is not used (predicted), deg",
-                  1.0, 180.0, read_only=True),
+                  "the heading hold, s" + _LIVE, 1.0, 600.0),
+    ParameterSpec("innovation_gate_cross_track_m", 2.0, "cross-track innovation beyond this is not used (predicted), m" + _LIVE,
+                  0.1, 100.0),
+    ParameterSpec("innovation_gate_azimuth_deg", 30.0, "azimuth innovation beyond this is not used (predicted), deg" + _LIVE,
+                  1.0, 180.0),
     ParameterSpec("innovation_gate_max_consecutive", 5, "gated steps in a row taken as a real change (the estimator reset); "
-                  "0 disables the gate", 0, 100, read_only=True),
+                  "0 disables the gate" + _LIVE, 0, 100),
 )
+
+
+def _policy(p: dict[str, Any]) -> FailsafePolicy:
+    try:
+        return FailsafePolicy(on_fix_lost=p["on_fix_lost"], dead_reckoning_max_s=p["dead_reckoning_max_s"],
+                              heading_hold_max_s=p["heading_hold_max_s"])
+    except ValueError as exc:
+        raise ValueError(f"parameters on_fix_lost, dead_reckoning_max_s, heading_hold_max_s: {exc}") from exc
+
+
+def _innovation_gate(p: dict[str, Any]) -> InnovationGate:
+    return InnovationGate(cross_track_m=p["innovation_gate_cross_track_m"],
+                          azimuth_rad=math.radians(p["innovation_gate_azimuth_deg"]),
+                          max_consecutive=p["innovation_gate_max_consecutive"])
 
 
 def control_input(msg: TrackError) -> ControlInput:
@@ -114,22 +137,19 @@ def control_input(msg: TrackError) -> ControlInput:
 class LqgControllerNode(Node):
     def __init__(self, **node_options: Any) -> None:
         super().__init__("lqg_controller", **node_options)
-        p = declare_parameters(self, PARAMETERS)
+        p = declare_parameters(self, PARAMETERS, apply=self.apply_parameters)
         if not p["controller_file"]:
             raise ValueError("parameter controller_file is required (a file written by `design`)")
         try:
             self.design = load_controller(p["controller_file"])
         except ModelFileError as exc:
             raise ValueError(f"controller file rejected: {exc}") from exc
-        policy = FailsafePolicy(on_fix_lost=p["on_fix_lost"], dead_reckoning_max_s=p["dead_reckoning_max_s"],
-                                heading_hold_max_s=p["heading_hold_max_s"])
+        policy = _policy(p)
         settings = HeadingHoldSettings(
             lever_m=p["heading_hold_lever_m"], natural_frequency_rad_s=p["heading_hold_natural_frequency_rad_s"],
             damping_ratio=p["heading_hold_damping_ratio"], rudder_angle_max_rad=math.radians(p["heading_hold_rudder_angle_max_deg"]),
             rudder_time_constant_s=p["heading_hold_rudder_time_constant_s"])
-        gate = InnovationGate(cross_track_m=p["innovation_gate_cross_track_m"],
-                              azimuth_rad=math.radians(p["innovation_gate_azimuth_deg"]),
-                              max_consecutive=p["innovation_gate_max_consecutive"])
+        gate = _innovation_gate(p)
         try:
             self.loop = ControlLoop(
                 self.design, cross_track_limit_m=p["cross_track_limit_m"],
@@ -164,6 +184,19 @@ class LqgControllerNode(Node):
             f"{policy.heading_hold_max_s:g} s, lever {lever:.2f} m{note}), then centre; safe command "
             f"{p['track_error_timeout_s']:g} s after the last track error"
         )
+
+    def apply_parameters(self, p: dict[str, Any], changed: frozenset[str]) -> None:
+        """A set of live parameters, checked as at start, in force from the next track error (ValueError: refused)."""
+        policy, gate = _policy(p), _innovation_gate(p)
+        loop = self.loop
+        loop.policy, loop.gate = policy, gate
+        loop.cross_track_limit_m = p["cross_track_limit_m"]
+        loop.turn_rudder_angle_rad = math.radians(p["turn_rudder_angle_deg"])
+        loop.stale_after_ns = round(p["stale_after_s"] * 1e9)
+        loop.max_gap_periods = p["max_gap_periods"]
+        loop.trim_alpha = min(1.0, loop.dt_s / p["rudder_trim_time_constant_s"])
+        self.timeout_ns = round(p["track_error_timeout_s"] * 1e9)
+        self.get_logger().info("parameters set: " + ", ".join(f"{name} = {p[name]!r}" for name in sorted(changed)))
 
     def arm_deadline(self, deadline_ns: int, now_ns: int) -> None:
         """The deadline at `deadline_ns` on the node's clock (one timer, re-armed: its period changed, then restarted)."""

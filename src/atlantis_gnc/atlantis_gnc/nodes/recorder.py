@@ -37,6 +37,7 @@ from atlantis_gnc.core.bag_writer import STORAGES, BagWriteError, BagWriter, Spl
 from atlantis_gnc.core.bags import atlantis_typestore
 from atlantis_gnc.core.recording import ClockGate, qos_record, subscription_policy
 from atlantis_gnc.ros import ParameterSpec, declare_parameters, run_node
+from atlantis_gnc.ros.params import with_read_only_reason
 
 __all__ = ["RecorderNode", "main", "PARAMETERS", "IDENTIFICATION_TOPICS", "header_stamp_ns"]
 
@@ -46,7 +47,7 @@ IDENTIFICATION_TOPICS = [
 ]
 """What an identification pass needs, and the raw sensors behind it."""
 
-PARAMETERS = (
+PARAMETERS = with_read_only_reason((
     ParameterSpec("output", "", "bag directory to create (must not exist)", read_only=True),
     ParameterSpec("storage", "mcap", "rosbag2 storage: mcap or sqlite3 (both readable after a crash)", read_only=True),
     ParameterSpec("topics", IDENTIFICATION_TOPICS, "topics to record", read_only=True),
@@ -65,7 +66,7 @@ PARAMETERS = (
     ParameterSpec("max_held_messages", 100000, "messages held while the clock is not valid (use_sim_time, no /clock "
                   "yet), logged at the first valid time; beyond it the oldest are dropped (counted)", 0, 10000000,
                   read_only=True),
-)
+), "the bag and its subscriptions are set up at start")
 
 
 class RecorderNode(Node):

@@ -3,13 +3,14 @@
 Only this subpackage and the node modules import rclpy; the cores never do.
 """
 
-from .params import ParameterSpec, declare_parameters
+from .params import ParameterError, ParameterSpec, declare_parameters
 from .qos import COMMAND_QOS, LATCHED_QOS, LOSSLESS_QOS, SENSOR_QOS, SENSOR_STREAM_QOS
 from .spin import run_node, run_nodes
 from .stamps import ns_to_stamp, stamp_to_ns
 
 __all__ = [
     "ParameterSpec",
+    "ParameterError",
     "declare_parameters",
     "COMMAND_QOS",
     "LATCHED_QOS",

@@ -1,25 +1,67 @@
-"""Parameters declared in one place, with type, unit, range, and validation on set."""
+"""Parameters declared in one place, with type, unit, range, and the same checks at start and on set.
+
+Every parameter is either live (a set is checked as at start, by its range and
+by the node's own cross-checks, and applied from the node's next step) or
+read-only, with the reason in its description ("read-only: the bus is opened
+at start"). rclpy refuses a set of a read-only parameter; a live one goes
+through the node's `apply` callback, which refuses (ValueError) or applies.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-__all__ = ["ParameterSpec", "declare_parameters"]
+__all__ = ["ParameterSpec", "ParameterError", "declare_parameters", "ApplyParameters", "READ_ONLY", "with_read_only_reason"]
+
+READ_ONLY = "read-only:"
+"""How the description of every read-only parameter gives its reason: `(read-only: the bus is opened at start)`."""
+
+ApplyParameters = Callable[[dict[str, Any], frozenset[str]], None]
+"""`apply(values, changed)`: the node's cross-checks and the change itself.
+
+`values` holds every parameter (the new ones merged in), `changed` the names
+set. It raises ValueError (the reason) to refuse the set and then changes
+nothing; otherwise it applies them all, from the node's next step.
+"""
+
+
+class ParameterError(ValueError):
+    """A parameter value refused at start: its message names the parameter, the value and what is allowed."""
+
+    def __init__(self, node_name: str, message: str) -> None:
+        super().__init__(message)
+        self.node_name = node_name
+
+
+def _type_name(value: Any) -> str:
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "integer"
+    if isinstance(value, float):
+        return "double"
+    if isinstance(value, str):
+        return "string"
+    if isinstance(value, (list, tuple)):
+        return f"{_type_name(value[0]) if len(value) else 'empty'} array"
+    return type(value).__name__
 
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """One node parameter: name, default, description (with its unit), optional range.
+    """One node parameter: name, default, description (with its unit), optional range [low, high].
 
-    `read_only` parameters are fixed at start (files, interfaces); the others
-    may be changed at run time and are checked against their range on set.
+    `read_only` parameters are fixed at start (files, interfaces, sizes); the
+    description says why ("read-only: ..."). The others are live.
     """
 
     name: str
@@ -29,8 +71,14 @@ class ParameterSpec:
     high: float | None = None
     read_only: bool = False
 
+    @property
+    def type_name(self) -> str:
+        """bool, integer, double, string or '<element> array', from the default."""
+        return _type_name(self.default)
+
     def descriptor(self) -> ParameterDescriptor:
         desc = ParameterDescriptor(description=self.description, read_only=self.read_only)
+        desc.type = Parameter.Type.from_parameter_value(self.default).value
         if self.low is not None and self.high is not None:
             if isinstance(self.default, bool):
                 pass
@@ -40,41 +88,112 @@ class ParameterSpec:
                 desc.floating_point_range = [FloatingPointRange(from_value=float(self.low), to_value=float(self.high), step=0.0)]
         return desc
 
+    def range_text(self) -> str:
+        """`[low, high]`, `>= low`, `<= high` or '' (no range)."""
+        if self.low is not None and self.high is not None:
+            return f"[{self.low}, {self.high}]"
+        if self.low is not None:
+            return f">= {self.low}"
+        if self.high is not None:
+            return f"<= {self.high}"
+        return ""
+
+    def coerce(self, value: Any) -> Any:
+        """`value` as this parameter's type (an integer where a double is expected is taken); ValueError if not."""
+        d = self.default
+        if isinstance(d, (list, tuple)) and value is None:
+            return []  # an empty list in a parameter file arrives without a type
+        if isinstance(d, float) and isinstance(value, int) and not isinstance(value, bool):
+            return float(value)
+        if isinstance(d, (list, tuple)) and isinstance(value, (list, tuple)):
+            if d and isinstance(d[0], float) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+                return [float(v) for v in value]
+            if d and isinstance(d[0], str) and all(isinstance(v, str) for v in value):
+                return list(value)
+            if d and isinstance(d[0], int) and not isinstance(d[0], bool) and all(
+                    isinstance(v, int) and not isinstance(v, bool) for v in value):
+                return list(value)
+            raise ValueError(f"parameter {self.name} = {value!r} is not of type {self.type_name}")
+        if isinstance(value, bool) != isinstance(d, bool) or not isinstance(value, type(d)):
+            raise ValueError(f"parameter {self.name} = {value!r} is of type {_type_name(value)}; expected {self.type_name}")
+        return value
+
     def check(self, value: Any) -> str | None:
-        """None when `value` is acceptable, else the reason."""
+        """None when `value` (of the right type) is acceptable, else the reason."""
         numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if isinstance(self.default, float) and numeric and not math.isfinite(value):
-            return f"{self.name} must be finite; found {value}"
-        if self.low is not None and isinstance(value, (int, float)) and value < self.low:
-            return f"{self.name} must be >= {self.low}; found {value}"
-        if self.high is not None and isinstance(value, (int, float)) and value > self.high:
-            return f"{self.name} must be <= {self.high}; found {value}"
+        if not numeric:
+            return None
+        if isinstance(self.default, float) and not math.isfinite(value):
+            return f"parameter {self.name} = {value} is not finite"
+        if (self.low is not None and value < self.low) or (self.high is not None and value > self.high):
+            return f"parameter {self.name} = {value} is out of range {self.range_text()}"
         return None
 
 
-def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> dict[str, Any]:
+def with_read_only_reason(specs: Sequence[ParameterSpec], reason: str) -> tuple[ParameterSpec, ...]:
+    """`specs` with `(read-only: reason)` added to each read-only one whose description gives no reason yet."""
+    return tuple(
+        dataclasses.replace(s, description=f"{s.description} ({READ_ONLY} {reason})")
+        if s.read_only and READ_ONLY not in s.description else s
+        for s in specs
+    )
+
+
+def declare_parameters(node: Node, specs: Sequence[ParameterSpec], *, apply: ApplyParameters | None = None) -> dict[str, Any]:
     """Declare `specs` on `node`, check the values given at start, install the on-set check.
 
-    Returns the values by name. Raises ValueError naming the first bad value.
+    Returns the values by name, a dict that a successful set updates in place
+    (a node that reads it at each step is live without `apply`). `apply`
+    (see :data:`ApplyParameters`) runs on every set of live parameters, after
+    the type and range checks. Raises :class:`ParameterError` (one line: the
+    parameter, the value, what is allowed) for a bad value given at start.
     """
     by_name = {spec.name: spec for spec in specs}
     values: dict[str, Any] = {}
+    node_name = node.get_name()
     for spec in specs:
-        param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
-        value = param.value
-        if isinstance(spec.default, float) and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
+        # Declared untyped and unranged first so that a bad override gets our message, not rclpy's traceback;
+        # the real descriptor (type, range, read-only) is set once the value passed.
+        loose = ParameterDescriptor(description=spec.description, dynamic_typing=True)
+        try:
+            given = node.declare_parameter(spec.name, spec.default, loose).value
+        except ParameterException as exc:
+            raise ParameterError(node_name, f"parameter {spec.name}: {exc}") from exc
+        try:
+            value = spec.coerce(given)
+        except ValueError as exc:
+            raise ParameterError(node_name, str(exc)) from exc
         reason = spec.check(value)
         if reason:
-            raise ValueError(f"parameter {reason}")
+            raise ParameterError(node_name, reason)
+        try:
+            descriptor = spec.descriptor()
+            typed = Parameter(spec.name, Parameter.Type(descriptor.type), value)
+            node.set_descriptor(spec.name, descriptor, typed.get_parameter_value())
+        except ParameterException as exc:
+            raise ParameterError(node_name, f"parameter {spec.name} = {value!r}: {exc}") from exc
         values[spec.name] = value
 
     def on_set(params: list[Parameter]) -> SetParametersResult:
+        changed: dict[str, Any] = {}
         for p in params:
             spec = by_name.get(p.name)
-            reason = spec.check(p.value) if spec else None
+            if spec is None:
+                continue  # not ours (use_sim_time and the like)
+            try:
+                value = spec.coerce(p.value)
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            reason = spec.check(value)
             if reason:
                 return SetParametersResult(successful=False, reason=reason)
+            changed[p.name] = value
+        if changed and apply is not None:
+            try:
+                apply({**values, **changed}, frozenset(changed))
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        values.update(changed)
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(on_set)

@@ -15,6 +15,8 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from .params import ParameterError
+
 __all__ = ["run_node", "run_nodes", "make_executor", "EXECUTOR_ENV"]
 
 EXECUTOR_ENV = "ATLANTIS_EXECUTOR"
@@ -32,6 +34,18 @@ def make_executor() -> Executor:
     return EventsExecutor()
 
 _SPIN_TIMEOUT_S = 0.1
+
+
+def _who(exc: BaseException) -> str:
+    """The node a start-up error belongs to: the node's (remapped) name, else the program's."""
+    if isinstance(exc, ParameterError):
+        return exc.node_name
+    program = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ""
+    return program.removesuffix(".py") or "atlantis"
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
@@ -60,7 +74,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | Non
             for factory in factories:
                 nodes.append(factory())
         except (ValueError, OSError, ParameterException) as exc:  # a bad parameter or file: one clean line
-            print(f"error: {exc}", file=sys.stderr, flush=True)
+            print(f"{_who(exc)}: error: {_one_line(exc)}", file=sys.stderr, flush=True)
             return 2
         executor = make_executor()
         for node in nodes:

@@ -19,12 +19,13 @@ from typing import Any
 from rclpy.node import Node
 
 from atlantis_gnc.ros import COMMAND_QOS, ParameterSpec, declare_parameters, run_node, stamp_to_ns
+from atlantis_gnc.ros.params import with_read_only_reason
 from atlantis_msgs.msg import RudderCommand, TrackError
 from atlantis_sim.core.pilot import IdentificationPilot, PilotParameters
 
 __all__ = ["IdentificationPilotNode", "main", "PARAMETERS"]
 
-PARAMETERS = (
+PARAMETERS = with_read_only_reason((
     ParameterSpec("rudder_rate_deg_s", 25.0, "slew rate of the passes (the actuator's maximum), deg/s", 1.0, 60.0, read_only=True),
     ParameterSpec("rudder_limit_deg", 15.0, "the pilot does not slew the rudder beyond this (off the 25 deg stops), deg",
                   1.0, 30.0, read_only=True),
@@ -36,7 +37,7 @@ PARAMETERS = (
     ParameterSpec("turn_rudder_angle_deg", 15.0, "rudder held during the turns between passes, deg", 1.0, 30.0, read_only=True),
     ParameterSpec("gnc_period_s", 0.2, "period of the track error it answers, s", 0.01, 2.0, read_only=True),
     ParameterSpec("seed", 0, "seed of the pilot's choices", 0, 2**31 - 1, read_only=True),
-)
+), "the pilot is built at start: the passes are one seeded sequence")
 
 
 class IdentificationPilotNode(Node):

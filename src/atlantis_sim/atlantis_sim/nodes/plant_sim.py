@@ -92,6 +92,7 @@ from atlantis_can_bridge.core.rudder_frame import RUDDER_COMMAND, CommandCheck, 
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.core.pacing import FixPacer
 from atlantis_gnc.ros import LOSSLESS_QOS, ParameterSpec, declare_parameters, ns_to_stamp, run_node
+from atlantis_gnc.ros.params import with_read_only_reason
 from atlantis_msgs.msg import TrueState
 from atlantis_sim.core.actuator import RudderActuator
 from atlantis_sim.core.faults import WINDOW_NAMES, FaultSchedule
@@ -118,7 +119,7 @@ CAN_ERR_CRTL_TX_PASSIVE = 0x20
 _ERROR_PASSIVE_COUNT = 128
 _NO_FIX_SATELLITES = 3
 
-PARAMETERS = (
+PARAMETERS = with_read_only_reason((
     ParameterSpec("lockstep", True, "advance past a GNC step only once its command has reached the actuator", read_only=True),
     ParameterSpec("speed_factor", 1.0, "free-running only (lockstep false): sim seconds per wall second", 0.1, 100.0, read_only=True),
     ParameterSpec("wall_tick_s", 0.001, "wall-clock period of the integration timer, s", 0.0005, 0.1, read_only=True),
@@ -147,7 +148,7 @@ PARAMETERS = (
     ParameterSpec("start_after_publishers", [""], "and for these publishers to be in the graph: 'topic=count' each "
                   "(e.g. a recorder's announce_wired topic); [''] for none", read_only=True),
     ParameterSpec("start_timeout_s", 20.0, "start anyway after this long waiting for them, s (wall)", 0.0, 600.0, read_only=True),
-    ParameterSpec("command_timeout_s", 0.5, "without a valid rudder command frame for this long the actuator centres "
+    ParameterSpec("command_timeout_s", 0.3, "without a valid rudder command frame for this long the actuator centres "
                   "the rudder on its own, s (sim)", 0.05, 10.0, read_only=True),
     ParameterSpec("actuator_centring_time_constant_s", 0.5, "the actuator's own centring: rate = -angle / this, s",
                   0.05, 10.0, read_only=True),
@@ -166,7 +167,7 @@ PARAMETERS = (
                   "have paced a step for the GNC's deadline step (false: wait for nothing)", read_only=True),
     ParameterSpec("faults.gps_silent_deadline_s", 0.08, "lockstep, GPS silent: the GNC's deadline step comes this "
                   "long after the epoch it missed (line_guidance's fix_timeout_s), s (sim)", 0.0, 1.0, read_only=True),
-)
+), "the simulation is set up at start: restart it to change")
 FAULT_LISTS = WINDOW_NAMES + ("error_frames_at_s",)
 """`faults.<name>` float lists: windows [start_s, duration_s, ...] and error-frame times, s (sim); none by default."""
 
@@ -187,7 +188,8 @@ def declare_fault_lists(node: Node) -> FaultSchedule:
     values: dict[str, object] = {}
     for name in FAULT_LISTS:
         what = "error-frame burst times" if name == "error_frames_at_s" else "windows [start_s, duration_s, ...]"
-        descriptor = ParameterDescriptor(description=f"fault injection: {what}, s (sim); [] for none",
+        descriptor = ParameterDescriptor(description=f"fault injection: {what}, s (sim); [] for none "
+                                         "(read-only: the fault schedule is read at start)",
                                          read_only=True, dynamic_typing=True)
         values[name] = node.declare_parameter(f"faults.{name}", [], descriptor).value
     for name in ("gps_jump_at_s", "gps_jump_m"):
@@ -203,7 +205,7 @@ def plant_parameter_specs() -> tuple[ParameterSpec, ...]:
         if isinstance(default, Propulsion):
             default = default.value
         specs.append(ParameterSpec(f"plant.{f.name}", default, f"plant level {f.name} (SI units, radians)", read_only=True))
-    return tuple(specs)
+    return with_read_only_reason(specs, "the plant is built at start")
 
 
 @dataclasses.dataclass
@@ -222,7 +224,7 @@ class LockstepStats:
 class PlantSimNode(Node):
     def __init__(self, **node_options: Any) -> None:
         super().__init__("plant_sim", **node_options)
-        p = declare_parameters(self, PARAMETERS + plant_parameter_specs())
+        p = declare_parameters(self, PARAMETERS + plant_parameter_specs())  # every one read-only, with its reason
         self.p = p
         self.faults = declare_fault_lists(self)
         if p["faults.gps_silent_deadline_s"] + p["command_latency_s"] >= p["gnc_period_s"]:
