@@ -248,7 +248,8 @@ def test_hold_then_resume_predicts_the_held_period_with_the_hold(lqg):
 
 
 def test_a_gap_is_predicted_with_the_command_in_force(lqg):
-    """Stamps 0.6 s apart: two periods without a measurement, predicted with the last command (the actuator keeps it 0.5 s)."""
+    """Stamps 0.6 s apart: two periods without a measurement, predicted with the command in force: the last one for
+    the first period (the actuator keeps it 0.3 s, its DBC contract), then 0."""
     by_hand = LqgController(lqg.node.design)
     t0 = lqg.now_ns()
     values = [dict(cross_track_normalized=0.06, azimuth_error_normalized=0.0, rudder_angle_rad=0.0),
@@ -262,7 +263,7 @@ def test_a_gap_is_predicted_with_the_command_in_force(lqg):
     assert sent != 0.0
     cmd, state = lqg.send(stamps[2], **values[2])
     by_hand.predict(sent)
-    by_hand.predict(sent)
+    by_hand.predict(0.0)
     expected = by_hand.step(y_of(lqg.track_error(stamps[2], **values[2])))
     assert stamp_to_ns(cmd.header.stamp) == stamps[2] and state.status == ControllerState.STATUS_ACTIVE
     assert list(state.state_estimate) == pytest.approx(by_hand.x_hat.tolist(), rel=1e-12, abs=1e-15)
