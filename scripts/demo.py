@@ -85,9 +85,9 @@ def main(argv: list[str] | None = None) -> int:
                              "(with --can-channel vcan0) or virtual (the two in one process); default: udp_multicast "
                              "inside the private namespace, else virtual")
     parser.add_argument("--can-channel", help="default: the udp_multicast group, or 'atlantis' for virtual")
-    parser.add_argument("--pass-length-m", type=float, default=250.0, help="length of an identification pass, m")
-    parser.add_argument("--scenario-s", type=float, default=240.0,
-                        help="sim duration of the single-line scenarios, s (the trim step comes at half of it)")
+    parser.add_argument("--pass-length-m", type=float, default=180.0, help="length of an identification pass, m")
+    parser.add_argument("--scenario-s", type=float, default=130.0,
+                        help="sim duration of the single-line scenarios, s (scored from 40 s on)")
     parser.add_argument("--processes", type=int, default=2,
                         help="simulated runs side by side, each in a network namespace of its own (1: one at a time)")
     parser.add_argument("--live", action="store_true",
@@ -163,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"{entry['worst_cross_track_m']:>6.2f} {entry['rudder_angle_std_deg']:>6.2f}d "
                 f"{100 * entry['rate_limited_fraction']:>7.1f}%")
     text.append("(m; STE from the GPS, TSE true, nav std: the GPS error across the line; offset: mean STE, the trim step's "
-                "from 50 s after the step; worst: largest |STE| after settling; rudder: std of the angle; at limit: "
+                "from 40 s after the step; worst: largest |STE| after settling; rudder: std of the angle; at limit: "
                 "commands at the rate limit)")
     for name, entry in runs.items():
         text.append(f"{name}: speed {entry['speed_min_mps']:.1f}-{entry['speed_max_mps']:.1f} m/s; {entry['pace']}, "

@@ -385,34 +385,34 @@ def ilos_parameters(params_dir: Path) -> IlosParameters:
 TRIM_STEP_DEG = 3.0
 
 
-def demo_scenarios(*, scenario_s: float = 240.0) -> list[Scenario]:
+def demo_scenarios(*, scenario_s: float = 130.0, trim_step_at_s: float = 50.0) -> list[Scenario]:
     """Issue 12's scenarios, seeds fixed: trolling at 2 m/s (two lines and a turn), 1.5 and 3 m/s; the wing
-    sail in gusty wind (mean 6 m/s); a steady 0.1 m/s cross current; a 3 deg rudder-trim step at mid-run.
+    sail in gusty wind (mean 6 m/s); a steady 0.1 m/s cross current; a 3 deg rudder-trim step mid-line.
 
-    The single-line scenarios start 2 m off the line and last `scenario_s`;
-    the trim step comes at half of it and its offset is scored from 50 s after.
+    The single-line scenarios start 2 m off the line and last `scenario_s`
+    (scored from 40 s on); the trim step comes at `trim_step_at_s` and its
+    offset is scored from 40 s after it.
     """
     def line(speed_mps: float, duration_s: float) -> list[GeoLine]:
         return [straight_line(ORIGIN_DEG, length_m=speed_mps * duration_s + 100.0)]
 
-    step_s = scenario_s / 2
     return [
         Scenario("trolling", "trolling motor, 2 m/s, two lines and a turn",
-                 back_and_forth(ORIGIN_DEG, length_m=300.0, passes=2), 360.0,
+                 back_and_forth(ORIGIN_DEG, length_m=160.0, passes=2), 220.0,
                  {"initial_north_m": 5.0, "plant.seed": 21}),
         Scenario("trolling_1.5", "trolling motor, 1.5 m/s", line(1.5, scenario_s), scenario_s,
                  {"initial_north_m": 2.0, "plant.cruise_speed_mps": 1.5, "plant.seed": 23}),
         Scenario("trolling_3", "trolling motor, 3 m/s", line(3.0, scenario_s), scenario_s,
                  {"initial_north_m": 2.0, "plant.cruise_speed_mps": 3.0, "plant.seed": 24}),
-        Scenario("wing", "wing sail, gusty wind (mean 6 m/s)", [straight_line(ORIGIN_DEG, length_m=900.0)], 330.0,
+        Scenario("wing", "wing sail, gusty wind (mean 6 m/s)", [straight_line(ORIGIN_DEG, length_m=650.0)], 200.0,
                  {"plant.propulsion": "wing_sail", "plant.seed": 22, "initial_north_m": 5.0}),
         Scenario("current", "trolling motor, 2 m/s, steady 0.1 m/s cross current", line(2.0, scenario_s), scenario_s,
                  {"initial_north_m": 2.0, "plant.current_north_mps": 0.1, "plant.seed": 25}),
-        Scenario("trim_step", f"trolling motor, 2 m/s, {TRIM_STEP_DEG:g} deg rudder-trim step at {step_s:.0f} s",
+        Scenario("trim_step", f"trolling motor, 2 m/s, {TRIM_STEP_DEG:g} deg rudder-trim step at {trim_step_at_s:.0f} s",
                  line(2.0, scenario_s), scenario_s,
-                 {"initial_north_m": 2.0, "plant.rudder_trim_step_at_s": step_s,
+                 {"initial_north_m": 2.0, "plant.rudder_trim_step_at_s": trim_step_at_s,
                   "plant.rudder_trim_step_rad": math.radians(TRIM_STEP_DEG), "plant.seed": 26},
-                 offset_from_s=step_s + 50.0),
+                 offset_from_s=trim_step_at_s + 40.0),
     ]
 
 
