@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
                              "(with --can-channel vcan0) or virtual (the two in one process); default: udp_multicast "
                              "inside the private namespace, else virtual")
     parser.add_argument("--can-channel", help="default: the udp_multicast group, or 'atlantis' for virtual")
-    parser.add_argument("--pass-length-m", type=float, default=180.0, help="length of an identification pass, m")
+    parser.add_argument("--pass-length-m", type=float, default=250.0, help="length of an identification pass, m")
     parser.add_argument("--scenario-s", type=float, default=130.0,
                         help="sim duration of the single-line scenarios, s (scored from 40 s on)")
     parser.add_argument("--processes", type=int, default=2,
