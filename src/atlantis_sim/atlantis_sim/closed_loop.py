@@ -199,7 +199,8 @@ def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | No
             listeners = len(graph.processes) + 1 + int(one_process)
             wired = {  # the GNC chain, the scorer and the recorder subscribed before the first fix is sent
                 "/atlantis/gps/fix": 1, "/atlantis/rudder/angle": 1, "/atlantis/heading": 1, "/atlantis/gps/velocity": 1,
-                "/atlantis/track_error": 2, "/atlantis/rudder/command": 2,
+                "/atlantis/water_speed": 1, "/atlantis/track_error": 2, "/atlantis/rudder/command": 2,
+                "/atlantis/wing/command": 1,  # guidance dead-reckons on the water speed; the bridge takes the wing's
             }
             wired = {t: n + int(t in recorded) for t, n in wired.items()}
             if run.live:

@@ -31,6 +31,15 @@ class CommandMode(enum.IntEnum):
     SAFE = 3
 
 
+
+def stamp_refusal(stamp_s: float, now_s: float, max_age_s: float) -> str | None:
+    """Why a command stamped `stamp_s` is refused at `now_s` ("stale", "from_the_future"), or None: fresh."""
+    if not math.isfinite(stamp_s) or now_s - stamp_s > max_age_s:
+        return "stale"
+    if stamp_s - now_s > max_age_s:
+        return "from_the_future"
+    return None
+
 @dataclass(frozen=True)
 class GateDecision:
     """What goes on the bus: rate rad/s, mode; `safe` when it is the safe command (mode SAFE),
@@ -81,11 +90,9 @@ class RudderCommandGate:
         if not math.isfinite(rudder_rate_rad_s) and checked_mode is not CommandMode.SAFE:
             self.rejected["non_finite"] += 1
             return None
-        if not math.isfinite(stamp_s) or now_s - stamp_s > self.max_age_s:
-            self.rejected["stale"] += 1
-            return None
-        if stamp_s - now_s > self.max_age_s:
-            self.rejected["from_the_future"] += 1
+        refusal = stamp_refusal(stamp_s, now_s, self.max_age_s)
+        if refusal is not None:
+            self.rejected[refusal] += 1
             return None
         if checked_mode is CommandMode.SAFE:
             self.last_valid_s = now_s

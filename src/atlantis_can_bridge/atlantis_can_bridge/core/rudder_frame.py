@@ -82,15 +82,18 @@ class CommandCheck(enum.Enum):
 
 
 @dataclass
-class RudderCommandReceiver:
-    """The actuator's side of the contract: checksum right and counter advanced, or the frame is refused.
+class CommandFrameReceiver:
+    """A commanded module's side of the contract: checksum right and counter advanced, or the frame is refused.
 
     A counter that jumps (frames lost on the bus) is accepted and counted; a
     counter equal to the last valid frame's (a sender stuck resending) is
-    refused. Counts are kept by kind for diagnostics and tests.
+    refused. Counts are kept by kind for diagnostics and tests. `checksum_byte`:
+    where the frame carries its CRC-8 (over the id's low byte and the bytes
+    before it).
     """
 
     codec: CanCodec
+    checksum_byte: int = _CHECKSUM_BYTE
     last_counter: int = -1
     accepted: int = 0
     counter_jumps: int = 0
@@ -98,14 +101,14 @@ class RudderCommandReceiver:
     refused_repeated: int = 0
     refused_undecodable: int = 0
 
-    def check(self, frame_id: int, data: bytes) -> tuple[CommandCheck, Mapping[str, float]]:
-        """The verdict and, when VALID, the decoded signals (rate rad/s, mode, counter, stamp_ms)."""
+    def verify(self, frame_id: int, data: bytes) -> tuple[CommandCheck, Mapping[str, float]]:
+        """The verdict and, when VALID, the decoded signals."""
         try:
             signals = self.codec.decode(frame_id, data).signals
         except CanBridgeError:
             self.refused_undecodable += 1
             return CommandCheck.UNDECODABLE, {}
-        if _checksum(frame_id, data) != data[_CHECKSUM_BYTE]:
+        if frame_checksum(frame_id, data, self.checksum_byte) != data[self.checksum_byte]:
             self.refused_checksum += 1
             return CommandCheck.BAD_CHECKSUM, {}
         counter = int(signals["counter"])
@@ -117,3 +120,12 @@ class RudderCommandReceiver:
         self.last_counter = counter
         self.accepted += 1
         return CommandCheck.VALID, signals
+
+
+@dataclass
+class RudderCommandReceiver(CommandFrameReceiver):
+    """The rudder actuator's side of the contract (RudderCommand, CRC in byte 7)."""
+
+    def check(self, frame_id: int, data: bytes) -> tuple[CommandCheck, Mapping[str, float]]:
+        """The verdict and, when VALID, the decoded signals (rate rad/s, mode, counter, stamp_ms)."""
+        return self.verify(frame_id, data)

@@ -15,8 +15,7 @@ import enum
 from dataclasses import dataclass
 
 from .dbc import CanCodec
-from .errors import CanBridgeError
-from .rudder_frame import CommandCheck, frame_checksum
+from .rudder_frame import CommandCheck, CommandFrameReceiver, frame_checksum
 
 __all__ = ["WING_COMMAND", "WingMode", "wing_command_frame", "WingCommandReceiver"]
 
@@ -40,33 +39,13 @@ def wing_command_frame(codec: CanCodec, *, mode: int, counter: int) -> tuple[int
 
 
 @dataclass
-class WingCommandReceiver:
-    """The wing's side of the contract: checksum right and counter changed, or the frame is refused."""
+class WingCommandReceiver(CommandFrameReceiver):
+    """The wing's side of the contract (WingCommand, CRC in byte 3): checksum right and counter changed, or the
+    frame is refused."""
 
-    codec: CanCodec
-    last_counter: int = -1
-    accepted: int = 0
-    counter_jumps: int = 0
-    refused_checksum: int = 0
-    refused_repeated: int = 0
-    refused_undecodable: int = 0
+    checksum_byte: int = _CHECKSUM_BYTE
 
     def check(self, frame_id: int, data: bytes) -> tuple[CommandCheck, WingMode | None]:
         """The verdict and, when VALID, the commanded mode."""
-        try:
-            signals = self.codec.decode(frame_id, data).signals
-        except CanBridgeError:
-            self.refused_undecodable += 1
-            return CommandCheck.UNDECODABLE, None
-        if frame_checksum(frame_id, data, _CHECKSUM_BYTE) != data[_CHECKSUM_BYTE]:
-            self.refused_checksum += 1
-            return CommandCheck.BAD_CHECKSUM, None
-        counter = int(signals["counter"])
-        if counter == self.last_counter:
-            self.refused_repeated += 1
-            return CommandCheck.REPEATED_COUNTER, None
-        if self.last_counter >= 0 and counter != (self.last_counter + 1) % 256:
-            self.counter_jumps += 1
-        self.last_counter = counter
-        self.accepted += 1
-        return CommandCheck.VALID, WingMode(int(signals["mode"]))
+        verdict, signals = self.verify(frame_id, data)
+        return verdict, WingMode(int(signals["mode"])) if verdict is CommandCheck.VALID else None

@@ -14,6 +14,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
+from .command_gate import stamp_refusal
 from .wing_frame import WingMode
 
 __all__ = ["WingCommandGate"]
@@ -42,11 +43,9 @@ class WingCommandGate:
         except ValueError:
             self.rejected["unknown_mode"] += 1
             return None
-        if not math.isfinite(stamp_s) or now_s - stamp_s > self.max_age_s:
-            self.rejected["stale"] += 1
-            return None
-        if stamp_s - now_s > self.max_age_s:
-            self.rejected["from_the_future"] += 1
+        refusal = stamp_refusal(stamp_s, now_s, self.max_age_s)
+        if refusal is not None:
+            self.rejected[refusal] += 1
             return None
         self.accepted += 1
         self.commanded = checked
