@@ -27,11 +27,11 @@ from test_controller_node import RATE_MAX, Harness
 from test_guidance_node import END, MS, ORIGIN, STEADY, T0, Graph, moving_east
 
 from atlantis_can_bridge.nodes.can_bridge import CanBridgeNode
-from atlantis_gnc.core.ilos import IlosInput, IlosLoop
+from atlantis_gnc.core.ilos import IlosInput, IlosLoop, ilos_parameters_from_settings
 from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
 from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_controller
 from atlantis_gnc.graph import executable_path
-from atlantis_gnc.nodes import ilos_controller, lqg_controller
+from atlantis_gnc.nodes import lqg_controller
 from atlantis_gnc.nodes.foxglove_bridge import FoxgloveBridgeNode
 from atlantis_gnc.nodes.ilos_controller import IlosControllerNode
 from atlantis_gnc.nodes.line_guidance import LineGuidanceNode
@@ -304,7 +304,7 @@ def test_ilos_gains_change_from_the_next_track_error_as_the_core_computes(ros_co
     try:
         params.wait(lambda: pub.get_subscription_count() > 0 and node.command_pub.get_subscription_count() > 0)
         values = dict(node.p)
-        reference = IlosLoop(ilos_controller._ilos_parameters(values),
+        reference = IlosLoop(ilos_parameters_from_settings(values),
                              turn_rudder_angle_rad=math.radians(values["turn_rudder_angle_deg"]),
                              cross_track_limit_m=values["cross_track_limit_m"])
 
@@ -328,7 +328,7 @@ def test_ilos_gains_change_from_the_next_track_error_as_the_core_computes(ros_co
             assert params.set(key, value).successful
         values.update(new)
         unchanged = IlosLoop(reference.controller.params)  # what the old gains would command
-        reference.controller.params = ilos_controller._ilos_parameters(values)
+        reference.controller.params = ilos_parameters_from_settings(values)
         got, expected = send(3)
         assert got == pytest.approx(expected, abs=1e-12)
         assert unchanged.controller.params != reference.controller.params

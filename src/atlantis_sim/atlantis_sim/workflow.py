@@ -27,7 +27,7 @@ from atlantis_gnc import plots
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.core.guidance import GeoLine
 from atlantis_gnc.core.guidance import TrackError as TrackErrorRecord
-from atlantis_gnc.core.ilos import IlosController, IlosParameters
+from atlantis_gnc.core.ilos import IlosController, IlosParameters, ilos_parameters_from_settings
 from atlantis_gnc.core.kinematic import discretize, kinematic_model, normalized_kinematic_model
 from atlantis_gnc.core.lqg import ControllerDesign, ControllerKind, LqgController, design_controller, measurement
 from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
@@ -370,16 +370,9 @@ def _law(design: ControllerDesign | IlosParameters, kind: Normalization) -> Any:
 
 
 def ilos_parameters(params_dir: Path) -> IlosParameters:
-    """The ILOS baseline's settings as `params/ilos_controller.yaml` gives them to the node (degrees -> radians)."""
+    """The ILOS baseline's settings as `params/ilos_controller.yaml` gives them to the node."""
     values = yaml.safe_load((params_dir / "ilos_controller.yaml").read_text())["/**/ilos_controller"]["ros__parameters"]
-    return IlosParameters(
-        lookahead_m=values["lookahead_m"], lookahead_s=values["lookahead_s"], integral_gain=values["integral_gain"],
-        heading_bandwidth_rad_s=values["heading_bandwidth_rad_s"], heading_damping_s=values["heading_damping_s"],
-        derivative_filter_s=values["derivative_filter_s"], rudder_tracking_s=values["rudder_tracking_s"],
-        rudder_angle_max_rad=math.radians(values["rudder_angle_max_deg"]),
-        rudder_rate_limit_rad_s=math.radians(values["rudder_rate_limit_deg_s"]),
-        speed_floor_mps=values["speed_floor_mps"], lever_m=values["lever_m"],
-    )
+    return ilos_parameters_from_settings(values)
 
 
 TRIM_STEP_DEG = 3.0

@@ -28,15 +28,17 @@ baseline of the offline and lockstep comparisons.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 from .errors import DesignError
 from .guidance import Phase, wrap_angle
 from .kinematic import GNC_PERIOD_S, PAPER_LEVER_M
 from .turns import turn_rate_command
 
-__all__ = ["IlosParameters", "IlosController", "IlosTrackError", "IlosInput", "IlosDecision", "IlosLoop"]
+__all__ = ["IlosParameters", "IlosController", "IlosTrackError", "IlosInput", "IlosDecision", "IlosLoop",
+           "ilos_parameters_from_settings"]
 
 
 class IlosTrackError(Protocol):
@@ -87,6 +89,19 @@ class IlosParameters:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise DesignError(f"ILOS parameter {name} must be finite and >= 0; found {value!r}")
+
+
+def ilos_parameters_from_settings(settings: Mapping[str, Any]) -> IlosParameters:
+    """IlosParameters from the settings of `params/ilos_controller.yaml` (angles in degrees there, radians here);
+    KeyError for a missing setting, DesignError from the checks."""
+    return IlosParameters(
+        lookahead_m=settings["lookahead_m"], lookahead_s=settings["lookahead_s"], integral_gain=settings["integral_gain"],
+        heading_bandwidth_rad_s=settings["heading_bandwidth_rad_s"], heading_damping_s=settings["heading_damping_s"],
+        derivative_filter_s=settings["derivative_filter_s"], rudder_tracking_s=settings["rudder_tracking_s"],
+        rudder_angle_max_rad=math.radians(settings["rudder_angle_max_deg"]),
+        rudder_rate_limit_rad_s=math.radians(settings["rudder_rate_limit_deg_s"]),
+        speed_floor_mps=settings["speed_floor_mps"], lever_m=settings["lever_m"],
+    )
 
 
 class IlosController:

@@ -20,7 +20,7 @@ from typing import Any
 
 from rclpy.node import Node
 
-from atlantis_gnc.core.ilos import IlosDecision, IlosInput, IlosLoop, IlosParameters
+from atlantis_gnc.core.ilos import IlosDecision, IlosInput, IlosLoop, ilos_parameters_from_settings
 from atlantis_gnc.ros import (
     COMMAND_QOS,
     LOSSLESS_QOS,
@@ -60,7 +60,7 @@ class IlosControllerNode(Node):
         super().__init__("ilos_controller", **node_options)
         p = declare_parameters(self, PARAMETERS, apply=self.apply_parameters)
         self.p = p
-        params = _ilos_parameters(p)
+        params = ilos_parameters_from_settings(p)
         self.loop = IlosLoop(params, turn_rudder_angle_rad=math.radians(p["turn_rudder_angle_deg"]),
                              cross_track_limit_m=p["cross_track_limit_m"])
         self.last_command: RudderCommand | None = None
@@ -72,7 +72,7 @@ class IlosControllerNode(Node):
         """A set of live parameters, checked as at start, in force from the next track error (ValueError: refused).
 
         The integral and the derivative filter keep their state."""
-        self.loop.controller.params = _ilos_parameters(p)
+        self.loop.controller.params = ilos_parameters_from_settings(p)
         self.loop.turn_rudder_angle_rad = math.radians(p["turn_rudder_angle_deg"])
         self.loop.cross_track_limit_m = p["cross_track_limit_m"]
         self.get_logger().info("parameters set: " + ", ".join(f"{name} = {p[name]!r}" for name in sorted(changed)))
@@ -97,18 +97,6 @@ class IlosControllerNode(Node):
 
     def on_shutdown(self) -> None:
         self.publish(IlosDecision(self.get_clock().now().nanoseconds, 0.0, "safe", "controller shutting down"))
-
-
-def _ilos_parameters(p: dict[str, Any]) -> IlosParameters:
-    """The core's settings from the parameters; ValueError from its checks."""
-    return IlosParameters(
-        lookahead_m=p["lookahead_m"], lookahead_s=p["lookahead_s"], integral_gain=p["integral_gain"],
-        heading_bandwidth_rad_s=p["heading_bandwidth_rad_s"], heading_damping_s=p["heading_damping_s"],
-        derivative_filter_s=p["derivative_filter_s"], rudder_tracking_s=p["rudder_tracking_s"],
-        rudder_angle_max_rad=math.radians(p["rudder_angle_max_deg"]),
-        rudder_rate_limit_rad_s=math.radians(p["rudder_rate_limit_deg_s"]), speed_floor_mps=p["speed_floor_mps"],
-        lever_m=p["lever_m"],
-    )
 
 
 def main(args: list[str] | None = None) -> int:

@@ -311,21 +311,23 @@ class LineGuidanceNode(Node):
         self.run_steps(self.sync.fix(stamp_ns, msg.latitude, msg.longitude, ok, sigma))
 
     def on_velocity(self, msg: TwistStamped) -> None:
-        self.on_sample(_VELOCITY, msg.header.stamp, (msg.twist.linear.x, msg.twist.linear.y))
+        self.on_sample(_VELOCITY, stamp_to_ns(msg.header.stamp), (msg.twist.linear.x, msg.twist.linear.y))
 
     def on_rudder(self, msg: RudderAngle) -> None:
-        self.on_sample(_RUDDER, msg.header.stamp, (msg.angle_rad,))
+        self.on_sample(_RUDDER, stamp_to_ns(msg.header.stamp), (msg.angle_rad,))
 
     def on_heading(self, msg: Heading) -> None:
-        self.dead_reckoner.add_heading(stamp_to_ns(msg.header.stamp), msg.yaw_rad, msg.yaw_rate_rad_s)
-        self.on_sample(_HEADING, msg.header.stamp, (msg.yaw_rad, msg.yaw_rate_rad_s))
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        self.dead_reckoner.add_heading(stamp_ns, msg.yaw_rad, msg.yaw_rate_rad_s)
+        self.on_sample(_HEADING, stamp_ns, (msg.yaw_rad, msg.yaw_rate_rad_s))
 
     def on_water_speed(self, msg: WaterSpeed) -> None:
-        self.dead_reckoner.add_speed(stamp_to_ns(msg.header.stamp), msg.speed_mps)
-        self.on_sample(_WATER, msg.header.stamp, (msg.speed_mps,))
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        self.dead_reckoner.add_speed(stamp_ns, msg.speed_mps)
+        self.on_sample(_WATER, stamp_ns, (msg.speed_mps,))
 
-    def on_sample(self, name: str, stamp: Any, value: tuple[float, ...]) -> None:
-        inputs = self.sync.sample(name, stamp_to_ns(stamp), value)
+    def on_sample(self, name: str, stamp_ns: int, value: tuple[float, ...]) -> None:
+        inputs = self.sync.sample(name, stamp_ns, value)
         if inputs is not None:
             self.run_steps([inputs])
 
