@@ -1,9 +1,9 @@
 """can_bridge: the only node that touches the CAN bus.
 
-Publishes   /atlantis/gps/fix (sensor_msgs/NavSatFix), /atlantis/gps/velocity
-            (geometry_msgs/TwistStamped, ENU), /atlantis/heading,
-            /atlantis/rudder/angle, /atlantis/water_speed,
-            /atlantis/wind/apparent, /atlantis/wing/tail (atlantis_msgs),
+Publishes   gps/fix (sensor_msgs/NavSatFix), gps/velocity
+            (geometry_msgs/TwistStamped, ENU), heading,
+            rudder/angle, water_speed,
+            wind/apparent, wing/tail (atlantis_msgs),
             each stamped with its frame's time (`stamp_source`: the receive
             time on the wall clock; on sim time the bus time of the frame, from
             the simulator's BusTime frames, so stamps do not depend on the
@@ -15,7 +15,7 @@ Publishes   /atlantis/gps/fix (sensor_msgs/NavSatFix), /atlantis/gps/velocity
             back-off, error frames, receive and send failures by kind, frames
             with our own ids); the rudder and wing command gates (failsafe
             active and why, TX counter and checksum).
-Subscribes  /atlantis/rudder/command: checked, clamped and sent as the DBC's
+Subscribes  rudder/command: checked, clamped and sent as the DBC's
             RudderCommand frame (with its rolling counter, the stamp of the
             measurement it answers and its CRC-8); a MODE_SAFE command is sent
             at the centring rate computed from the measured rudder angle
@@ -24,9 +24,14 @@ Subscribes  /atlantis/rudder/command: checked, clamped and sent as the DBC's
             one: the bridge then sends MODE_SAFE frames on its own at the
             command cycle, each at the centring rate of the latest measured
             angle, and after `command_loss_feather_s` feathers the wing.
-            /atlantis/wing/command (WingCommand): checked and sent as the DBC's
-            WingCommand frame every cycle (1 s) and at once on change; TRIM
-            until told otherwise.
+            wing/command (WingCommand): checked and sent as the DBC's
+            WingCommand frame at once on change and every cycle (1 s): while
+            valid rudder commands flow, just before the first command whose
+            stamp reaches each second (`core.wing_cycle`: in lockstep the same
+            whatever /clock's lag), else on a timer; TRIM until told otherwise.
+Namespace   the names above but /clock and /diagnostics (global, as ROS has them)
+            are relative: in the boat's namespace, /atlantis by default
+            (`-r __ns:=/boat1` moves them; atlantis_gnc.ros.names)
 
 A receive thread reads the bus and publishes; the executor thread sends
 commands, heartbeats and diagnostics. Every exception in either path is
@@ -64,6 +69,7 @@ from atlantis_can_bridge.core.fault_injection import FaultInjectingBus, FaultPla
 from atlantis_can_bridge.core.link import BusLink, LinkAction, LinkConfig, LinkState
 from atlantis_can_bridge.core.monitor import STALE_CYCLES, BusMonitor, Level, ModuleMonitor
 from atlantis_can_bridge.core.rudder_frame import RUDDER_COMMAND, frame_checksum, rudder_command_frame
+from atlantis_can_bridge.core.wing_cycle import WingCycle
 from atlantis_can_bridge.core.wing_frame import WING_COMMAND, WingMode, wing_command_frame
 from atlantis_can_bridge.core.wing_gate import WingCommandGate
 from atlantis_gnc.ros import (
@@ -72,6 +78,7 @@ from atlantis_gnc.ros import (
     SENSOR_STREAM_QOS,
     ParameterSpec,
     declare_parameters,
+    in_boat_namespace,
     run_node,
     stamp_to_ns,
 )
@@ -148,12 +155,12 @@ class SensorTopic:
 
 
 SENSOR_TOPICS = {
-    "Heading": SensorTopic("/atlantis/heading", Heading, "base_link", {"yaw_rad": "yaw_rad", "yaw_rate_rad_s": "yaw_rate_rad_s"}),
-    "RudderAngle": SensorTopic("/atlantis/rudder/angle", RudderAngle, "rudder", {"angle_rad": "angle_rad"}),
-    "HullSpeed": SensorTopic("/atlantis/water_speed", WaterSpeed, "base_link", {"speed_mps": "speed_mps"}),
-    "ApparentWind": SensorTopic("/atlantis/wind/apparent", ApparentWind, "masthead",
+    "Heading": SensorTopic("heading", Heading, "base_link", {"yaw_rad": "yaw_rad", "yaw_rate_rad_s": "yaw_rate_rad_s"}),
+    "RudderAngle": SensorTopic("rudder/angle", RudderAngle, "rudder", {"angle_rad": "angle_rad"}),
+    "HullSpeed": SensorTopic("water_speed", WaterSpeed, "base_link", {"speed_mps": "speed_mps"}),
+    "ApparentWind": SensorTopic("wind/apparent", ApparentWind, "masthead",
                                 {"speed_mps": "speed_mps", "angle_rad": "angle_rad"}, steered_by=False),
-    "WingTail": SensorTopic("/atlantis/wing/tail", WingTail, "wing", {"tail_angle_rad": "tail_angle_rad"}, steered_by=False),
+    "WingTail": SensorTopic("wing/tail", WingTail, "wing", {"tail_angle_rad": "tail_angle_rad"}, steered_by=False),
 }
 """The sensor frames that map one to one onto our messages (GPS has its own handlers)."""
 
@@ -171,7 +178,7 @@ class CanBridgeNode(Node):
     def __init__(self, *, on_fatal: Callable[[], None] | None = None, **node_options: Any) -> None:
         """`on_fatal` is called (from the dying thread) when the receive thread dies; main() makes the process
         stop and exit non-zero, a test checks the report."""
-        super().__init__("can_bridge", **node_options)
+        super().__init__("can_bridge", **in_boat_namespace(node_options))
         p = declare_parameters(self, PARAMETERS, apply=self.apply_parameters)
         self.p = p
         self.on_fatal = on_fatal
@@ -201,6 +208,7 @@ class CanBridgeNode(Node):
         self.command_loss = False  # the bridge sends MODE_SAFE on its own
         self.command_loss_since_s = -math.inf
         self.wing_gate = WingCommandGate(p["command_max_age_s"])
+        self.wing_cycle = WingCycle(self.codec.cycle_time_s(WING_COMMAND))
         self.wing_sent_mode: WingMode | None = None
         self.lock = threading.Lock()  # the bus handle
         self.link_lock = threading.Lock()  # the link state machine (a leaf lock: nothing is taken while it is held)
@@ -219,15 +227,15 @@ class CanBridgeNode(Node):
         self.rejected_reported = 0
         self.receive_buffer_bytes: int | None = None
 
-        self.fix_pub = self.create_publisher(NavSatFix, "/atlantis/gps/fix", SENSOR_STREAM_QOS)
-        self.velocity_pub = self.create_publisher(TwistStamped, "/atlantis/gps/velocity", SENSOR_STREAM_QOS)
+        self.fix_pub = self.create_publisher(NavSatFix, "gps/fix", SENSOR_STREAM_QOS)
+        self.velocity_pub = self.create_publisher(TwistStamped, "gps/velocity", SENSOR_STREAM_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", COMMAND_QOS)
         self.handlers: dict[str, Callable[[DecodedFrame, Time], None]] = {
             "GPS_Position": self.on_gps_position, "GPS_Velocity": self.on_gps_velocity,
             **{name: self.publisher_for(spec) for name, spec in SENSOR_TOPICS.items()},
         }
-        self.create_subscription(RudderCommand, "/atlantis/rudder/command", self.on_command, COMMAND_QOS)
-        self.create_subscription(WingCommand, "/atlantis/wing/command", self.on_wing_command, COMMAND_QOS)
+        self.create_subscription(RudderCommand, "rudder/command", self.on_command, COMMAND_QOS)
+        self.create_subscription(WingCommand, "wing/command", self.on_wing_command, COMMAND_QOS)
         # Deadlines, not polls: both are re-armed (reset) at each valid command and fire at last + period.
         self.deadline_timer = self.create_timer(p["command_timeout_s"], self.on_command_deadline)
         self.feather_timer = self.create_timer(p["command_loss_feather_s"], self.on_feather_deadline)
@@ -563,6 +571,8 @@ class CanBridgeNode(Node):
                 self.send_wing_if_changed()
         if decision.mode is CommandMode.SAFE and not was_safe:
             self.get_logger().info(f"SAFE commanded by the GNC: {decision.reason}")
+        if self.wing_cycle.due_with_command(stamp_ns):
+            self.send_wing()  # the wing's cycle, paced by the stamps (core.wing_cycle): before the command it goes with
         self.send_command(decision, stamp_ns)  # a received command keeps its own stamp: lockstep pairs it with its fix
 
     def on_command_deadline(self) -> None:
@@ -583,6 +593,8 @@ class CanBridgeNode(Node):
         self.get_logger().warning(f"failsafe COMMAND_LOSS: MODE_SAFE from the bridge: {decision.reason}")
         self.send_command(decision, self.own_stamp_ns())
         self.safe_timer.reset()
+        self.send_wing()  # the commands no longer pace the wing's cycle: the timer does, from now
+        self.wing_timer.reset()
 
     def on_safe_cycle(self) -> None:
         """While commands are lost: a MODE_SAFE frame per command cycle at the centring rate of the latest angle."""
@@ -634,6 +646,8 @@ class CanBridgeNode(Node):
             self.wing_timer.reset()  # the 1 s cycle goes on from the change
 
     def on_wing_cycle(self) -> None:
+        if math.isfinite(self.gate.last_valid_s) and not self.command_loss:
+            return  # valid commands flow: the cycle goes with them (on_command)
         self.send_wing()
 
     def send_wing(self) -> None:

@@ -11,9 +11,12 @@ CAN bus    sends each module's frames through the DBC at their cycle times
            sensor after its timeout) and the wing (atlantis_sim.core.wing:
            WingCommand frames, feathered after 3 s without one).
 Publishes  /clock (rosgraph_msgs/Clock): every other node runs on sim time;
-           /atlantis/sim/true_state (scoring only: no GNC node subscribes);
+           sim/true_state (scoring only: no GNC node subscribes);
            /diagnostics: the lockstep's, the actuator's, the wing's and the
            faults' counts.
+Namespace  the names above but /clock and /diagnostics (global, as ROS has them)
+           are relative: in the boat's namespace, /atlantis by default
+           (`-r __ns:=/boat1` moves them; atlantis_gnc.ros.names)
 
 Lockstep (the default, `lockstep: true`): sim time advances as fast as the
 machine allows, but never past the moment a GNC step's command must act:
@@ -35,10 +38,12 @@ Wing frames in lockstep: a WingCommand frame carries no stamp, so its arrival
 in sim time would depend on the machine's load. A valid frame acts only at a
 GNC step boundary (fix time + command_latency_s, where the plant waits for the
 step's command): at the boundary of the first step whose fix the plant sends
-after the frame came. The GNC sends a frame in answer to some step k (with or
-around k's rudder command, in either order); it acts at step k+1's boundary,
-the same on an idle and a busy machine, unless it reaches the plant only after
-the plant has integrated on to step k+1's fix (then one step later). The 3 s
+after the frame came. The bridge sends the 1 s cycle frame just before a step
+k's rudder command (atlantis_can_bridge.core.wing_cycle): it acts at step k+1's
+boundary, the same on an idle and a busy machine. A frame sent at once on a
+change of mode goes with or around k's command, in either order: it acts at
+k+1's boundary unless it reaches the plant only after the plant has integrated
+on to step k+1's fix (then one step later). The 3 s
 contract counts from those boundaries. Free-running: at its arrival.
 
 Faults (atlantis_sim.core.faults, parameters `faults.*`): GPS without fix
@@ -91,7 +96,7 @@ from atlantis_can_bridge.core.errors import CanBridgeError
 from atlantis_can_bridge.core.rudder_frame import RUDDER_COMMAND, CommandCheck, RudderCommandReceiver, stamp_ms
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.core.pacing import FixPacer
-from atlantis_gnc.ros import LOSSLESS_QOS, ParameterSpec, declare_parameters, ns_to_stamp, run_node
+from atlantis_gnc.ros import LOSSLESS_QOS, ParameterSpec, declare_parameters, in_boat_namespace, ns_to_stamp, run_node
 from atlantis_gnc.ros.params import with_read_only_reason
 from atlantis_msgs.msg import TrueState
 from atlantis_sim.core.actuator import RudderActuator
@@ -223,7 +228,7 @@ class LockstepStats:
 
 class PlantSimNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("plant_sim", **node_options)
+        super().__init__("plant_sim", **in_boat_namespace(node_options))
         p = declare_parameters(self, PARAMETERS + plant_parameter_specs())  # every one read-only, with its reason
         self.p = p
         self.faults = declare_fault_lists(self)
@@ -287,7 +292,7 @@ class PlantSimNode(Node):
         self.next_clock_s = 0.0
         self.next_diagnostics_s = 0.0
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
-        self.truth_pub = self.create_publisher(TrueState, "/atlantis/sim/true_state", LOSSLESS_QOS)
+        self.truth_pub = self.create_publisher(TrueState, "sim/true_state", LOSSLESS_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", LOSSLESS_QOS)
         self.create_timer(p["wall_tick_s"], self.on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         pace = "lockstep" if self.lockstep else f"free-running at {p['speed_factor']:g}x"
