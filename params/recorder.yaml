@@ -3,14 +3,14 @@
   ros__parameters:
     output: ""                   # bag directory to create; required
     storage: mcap                # mcap or sqlite3: both readable after a crash (SIGKILL, power loss)
-    topics:
-      - /atlantis/track_error
-      - /atlantis/rudder/command
-      - /atlantis/gps/fix
-      - /atlantis/gps/velocity
-      - /atlantis/heading
-      - /atlantis/rudder/angle
-      - /atlantis/water_speed
+    topics:                      # relative names are in the boat's namespace (/atlantis by default)
+      - track_error
+      - rudder/command
+      - gps/fix
+      - gps/velocity
+      - heading
+      - rudder/angle
+      - water_speed
     discovery_period_s: 0.5      # s (wall)
     queue_depth: 1000
     flush_period_s: 0.25         # s (wall): bag and metadata.yaml on the disk this often; a crash loses at most this

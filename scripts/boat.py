@@ -17,10 +17,11 @@ doubling per death up to 5 s; at most `--max-restarts` within
 node logs and to stderr; while it is gone the bridge's failsafe covers for a
 controller or guidance (MODE_SAFE: the rudder to centre at a bounded rate),
 and the actuator's own DBC contract for the bridge (it centres the rudder
-after 0.5 s without a valid frame). When the limit is reached, or a node
+after 0.3 s without a valid frame). When the limit is reached, or a node
 exits with a configuration error (exit 2), the graph is stopped and the script
 exits 1. A recorder that dies is not restarted (its bag would exist) and the
-boat goes on without it.
+boat goes on without it. `--namespace /boat2` puts every node's topics and
+services there (default /atlantis), for a second boat on the same DDS domain.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from atlantis_gnc.core.boat_names import BOAT_NAMESPACE, namespace_of
+from atlantis_gnc.core.errors import NamespaceError
 from atlantis_gnc.graph import GraphError, NodeSpec, RestartPolicy, node_graph
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -44,8 +47,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--interface", default="socketcan", help="python-can interface (default socketcan)")
     parser.add_argument("--channel", default="can0", help="CAN channel (default can0)")
     parser.add_argument("--line", nargs=4, type=float, action="append", metavar=("LAT_A", "LON_A", "LAT_B", "LON_B"),
-                        help="a line of the mission, degrees; repeat for more (or set lines later with /atlantis/set_mission)")
+                        help="a line of the mission, degrees; repeat for more (or set lines later with <namespace>/set_mission)")
     parser.add_argument("--loop", action="store_true", help="start the mission again after its last line")
+    parser.add_argument("--namespace", default=BOAT_NAMESPACE, help="the boat's namespace (default atlantis)")
     driver = parser.add_mutually_exclusive_group(required=True)
     driver.add_argument("--controller", type=Path, help="controller file from atlantis-design")
     driver.add_argument("--pilot", action="store_true", help="drive identification passes instead of controlling")
@@ -64,6 +68,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         parser.error(f"--max-restarts/--restart-window-s: {exc}")
     recorder_policy = RestartPolicy(max_restarts=0, required=False)
+    try:
+        namespace = namespace_of(args.namespace)
+    except NamespaceError as exc:
+        parser.error(f"--namespace: {exc}")
 
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     stop = {"now": False}
@@ -75,18 +83,20 @@ def main(argv: list[str] | None = None) -> int:
         with node_graph(args.logs / stamp, policy=policy) as graph:
             if not args.no_record:
                 bag = args.record or ROOT / "out" / "boat" / stamp
-                graph.start(NodeSpec("atlantis_gnc", "recorder", [PARAMS / "recorder.yaml"], {"output": str(bag)}),
+                graph.start(NodeSpec("atlantis_gnc", "recorder", [PARAMS / "recorder.yaml"], {"output": str(bag)},
+                                     namespace=namespace),
                             recorder_policy)
                 print(f"[boat] recording to {bag}", flush=True)
             graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [PARAMS / "can_bridge.yaml"],
-                                 {"interface": args.interface, "channel": args.channel}))
+                                 {"interface": args.interface, "channel": args.channel}, namespace=namespace))
             graph.start(NodeSpec("atlantis_gnc", "line_guidance", [PARAMS / "line_guidance.yaml"],
-                                 {"lines": lines, "loop": args.loop}))
+                                 {"lines": lines, "loop": args.loop}, namespace=namespace))
             if args.pilot:
-                graph.start(NodeSpec("atlantis_sim", "identification_pilot", [PARAMS / "identification_pilot.yaml"]))
+                graph.start(NodeSpec("atlantis_sim", "identification_pilot", [PARAMS / "identification_pilot.yaml"],
+                                     namespace=namespace))
             else:
                 graph.start(NodeSpec("atlantis_gnc", "lqg_controller", [PARAMS / "lqg_controller.yaml"],
-                                     {"controller_file": str(args.controller.resolve())}))
+                                     {"controller_file": str(args.controller.resolve())}, namespace=namespace))
             print(f"[boat] {', '.join(graph.processes)} running on {args.interface}:{args.channel}; "
                   f"logs in {args.logs / stamp}; Ctrl-C stops", flush=True)
             print(f"[boat] pids: {({label: p.pid for label, p in graph.processes.items()})}", flush=True)

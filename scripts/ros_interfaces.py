@@ -28,8 +28,15 @@ the code's defaults); `test/test_ros_interfaces.py` fails when this page is stal
 standard parameter services (`<node>/describe_parameters`, `get_parameters`, `set_parameters`, ...) and publishes
 `/rosout` and `/parameter_events`; those are not listed.
 
+**Namespaces.** Every node starts in the boat's namespace, `/atlantis`, and names its topics and services
+relative to it; the tables give the resolved names. `ros2 run <package> <node> --ros-args -r __ns:=/boat1`
+moves a node's topics and services to `/boat1/...`, so the same on every node moves a whole boat
+(`scripts/boat.py --namespace boat1` does it for the onboard graph). `/clock` and `/diagnostics` stay global; the
+simulator gives a boat outside `/atlantis` its own (`-r /clock:=/boat1/clock -r /diagnostics:=/boat1/diagnostics`),
+since each simulated boat runs on its own lockstep time. The bag tools take `--namespace` for a bag of several boats.
+
 **Live or read-only.** A *live* parameter may be changed while the node runs, with
-`ros2 param set /<node> <name> <value>` (or any client of the parameter services): the value is checked as at
+`ros2 param set /atlantis/<node> <name> <value>` (or any client of the parameter services): the value is checked as at
 start (type, range, the node's own cross-checks) and is in force from the node's next step; a refused value
 gets the reason and changes nothing. A *read-only* parameter is fixed at start (a file loaded, a bus opened, a
 timer or filter built) and its description says why; `ros2 param set` refuses it. A bad value at start stops the

@@ -27,10 +27,11 @@ pytestmark = pytest.mark.e2e
 
 def test_boat_script_runs_the_onboard_graph_restarts_a_killed_node_and_stops_cleanly(e2e_env, tmp_path):
     # The boat on the bus: plant_sim free-running at 1x on the wall clock, as a real boat's modules would be.
+    # The whole boat in namespace /boat2 (--namespace): every topic moves with it.
     boat = subprocess.Popen(
         [str(executable_path("atlantis_sim", "plant_sim")), "--ros-args", "--params-file", str(PARAMS / "plant_sim.yaml"),
          "-p", "lockstep:=false", "-p", "speed_factor:=1.0", "-p", "interface:=udp_multicast",
-         "-p", f"channel:={UDP_MULTICAST_GROUP}"],
+         "-p", f"channel:={UDP_MULTICAST_GROUP}", "-r", "__ns:=/boat2"],
         env=e2e_env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     bag = tmp_path / "bag"
     out, err = tmp_path / "stdout.txt", tmp_path / "stderr.txt"
@@ -39,7 +40,7 @@ def test_boat_script_runs_the_onboard_graph_restarts_a_killed_node_and_stops_cle
             proc = subprocess.Popen(
                 [sys.executable, str(ROOT / "scripts" / "boat.py"), "--interface", "udp_multicast", "--channel",
                  UDP_MULTICAST_GROUP, "--pilot", "--line", "36.8", "-121.8", "36.8", "-121.79", "--record", str(bag),
-                 "--logs", str(tmp_path / "logs"), "--duration-s", "12"],
+                 "--logs", str(tmp_path / "logs"), "--duration-s", "12", "--namespace", "boat2"],
                 env=e2e_env, stdout=stdout, stderr=stderr, text=True)
             try:
                 pids = _wait_for_line(out, "[boat] pids: ", proc)
@@ -60,8 +61,8 @@ def test_boat_script_runs_the_onboard_graph_restarts_a_killed_node_and_stops_cle
     graph_log = next((tmp_path / "logs").glob("*/graph.log")).read_text()
     assert "died line_guidance" in graph_log and "restarted line_guidance restarted (restart 1" in graph_log
     with Reader(bag) as reader:
-        errors = [c for c in reader.connections if c.topic == "/atlantis/track_error"]
-        assert errors
+        errors = [c for c in reader.connections if c.topic == "/boat2/track_error"]
+        assert errors and all(c.topic.startswith("/boat2/") for c in reader.connections)
         count = sum(1 for _ in reader.messages(connections=errors))
     # one track error per paced GPS fix (5 Hz on the wall clock), over the seconds the graph ran
     assert count > 15

@@ -30,7 +30,7 @@ from atlantis_gnc.core import live_view
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.graph import node_graph
 from atlantis_gnc.nodes.foxglove_bridge import LIVE_VIEW_SUBSCRIPTIONS, FoxgloveBridgeNode, live_view_nodes
-from atlantis_gnc.ros import COMMAND_QOS, SENSOR_STREAM_QOS, ns_to_stamp
+from atlantis_gnc.ros import BOAT_NAMESPACE, COMMAND_QOS, SENSOR_STREAM_QOS, boat_topic, ns_to_stamp
 from atlantis_msgs.msg import ControllerState, Heading, RudderAngle, RudderCommand, TrackError
 
 SUBPROTOCOL = "foxglove.sdk.v1"
@@ -319,7 +319,7 @@ def test_live_view_nodes_run_as_processes(e2e_env, ros_context, tmp_path):
             return info, channels
 
         # what a simulator waiting for its GNC chain's subscribers must count in
-        wanted = {**LIVE_VIEW_SUBSCRIPTIONS, "/clock": 2}
+        wanted = {**{boat_topic(BOAT_NAMESPACE, t): n for t, n in LIVE_VIEW_SUBSCRIPTIONS.items()}, "/clock": 2}
         deadline = time.monotonic() + 60.0
         while any(probe.count_subscribers(topic) < n for topic, n in wanted.items()):
             assert time.monotonic() < deadline, {t: probe.count_subscribers(t) for t in wanted}

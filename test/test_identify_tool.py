@@ -70,13 +70,19 @@ def closed_loop_pass(speed_mps: float, seed: int, seconds: float):
 
 
 def write_bag(path: Path, passes: list, *, jitter_s: float = 0.03, topics=("track", "command"), storage=StoragePlugin.MCAP,
-              invalid: tuple[int, ...] = (), command_sign: float = 1.0):
+              invalid: tuple[int, ...] = (), command_sign: float = 1.0, namespace: str = "/atlantis",
+              other_boat: str = ""):
+    """`passes` of the boat in `namespace`; with `other_boat`, that boat's too, on the same stamps, commands negated."""
     rng = np.random.default_rng(0)
     with Writer(path, version=9, storage_plugin=storage) as writer:
         if "track" in topics:
-            track = writer.add_connection("/atlantis/track_error", "atlantis_msgs/msg/TrackError", typestore=STORE)
+            track = writer.add_connection(f"{namespace}/track_error", "atlantis_msgs/msg/TrackError", typestore=STORE)
         if "command" in topics:
-            command = writer.add_connection("/atlantis/rudder/command", "atlantis_msgs/msg/RudderCommand", typestore=STORE)
+            command = writer.add_connection(f"{namespace}/rudder/command", "atlantis_msgs/msg/RudderCommand", typestore=STORE)
+        if other_boat:
+            other_track = writer.add_connection(f"{other_boat}/track_error", "atlantis_msgs/msg/TrackError", typestore=STORE)
+            other_command = writer.add_connection(f"{other_boat}/rudder/command", "atlantis_msgs/msg/RudderCommand",
+                                                  typestore=STORE)
         t0 = 0.0
         for line_id, run in enumerate(passes, start=1):
             for k in range(run.time_s.size):
@@ -94,6 +100,11 @@ def write_bag(path: Path, passes: list, *, jitter_s: float = 0.03, topics=("trac
                     cmd = RudderCommand(header=header(t), mode=2, rudder_rate_rad_s=command_sign * run.command_rad_s[k],
                                         saturated=False)
                     writer.write(command, ns + 1000, STORE.serialize_cdr(cmd, RudderCommand.__msgtype__))
+                if other_boat:
+                    writer.write(other_track, ns + 2000, STORE.serialize_cdr(msg, TrackError.__msgtype__))
+                    cmd = RudderCommand(header=header(t), mode=2, rudder_rate_rad_s=-command_sign * run.command_rad_s[k],
+                                        saturated=False)
+                    writer.write(other_command, ns + 3000, STORE.serialize_cdr(cmd, RudderCommand.__msgtype__))
             t0 += run.time_s[-1] + 30.0
 
 
@@ -201,6 +212,30 @@ def fails(args, tmp_path, capsys, message):
     err = capsys.readouterr().err
     assert message in err, err
     assert not model_file.exists()
+
+
+def test_a_bag_of_one_boat_in_any_namespace_is_read_without_naming_it(passes, tmp_path):
+    path = tmp_path / "boat1"
+    write_bag(path, passes[:2], namespace="/boat1")
+    default = tmp_path / "default"
+    write_bag(default, passes[:2])
+    one = read_passes([path], PassOptions(settle_s=5.0), namespace=None)[0]
+    same = read_passes([default], PassOptions(settle_s=5.0))[0]
+    assert np.array_equal(one.u, same.u) and np.array_equal(one.y, same.y)
+
+
+def test_a_bag_of_two_boats_needs_the_boats_namespace(passes, tmp_path, capsys):
+    path = tmp_path / "two_boats"
+    write_bag(path, passes[:2], namespace="/boat1", other_boat="/boat2")
+    with pytest.raises(BagError, match=r"of 2 boats \(/boat1, /boat2\); name the boat's namespace"):
+        read_passes([path])
+    first = read_passes([path], PassOptions(settle_s=5.0), namespace="boat1")
+    second = read_passes([path], PassOptions(settle_s=5.0), namespace="/boat2")
+    assert len(first) == len(second) == 2
+    assert np.allclose(first[0].u, -second[0].u) and np.any(first[0].u != 0.0)  # each boat its own commands
+    fails([path], tmp_path, capsys, "name the boat's namespace (--namespace)")
+    fails([path, "--namespace", "boat 1"], tmp_path, capsys, "a boat namespace is names of letters")
+    fails([path, "--namespace", "boat3"], tmp_path, capsys, "missing topics ['/boat3/track_error', '/boat3/rudder/command']")
 
 
 def test_missing_bag(tmp_path, capsys):

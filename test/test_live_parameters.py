@@ -181,7 +181,7 @@ def test_every_parameter_is_read_only_with_its_reason_or_live(ros_context, tmp_p
 
 def _guidance(ros_context):
     g = Graph(ros_context, lines=[ORIGIN[0], ORIGIN[1], END[0], END[1]])
-    return g, Params(ros_context, g.executor, "/line_guidance")
+    return g, Params(ros_context, g.executor, "/atlantis/line_guidance")
 
 
 def test_guidance_normalization_and_speed_floor_change_from_the_next_step(ros_context):
@@ -252,7 +252,7 @@ def test_a_value_refused_at_start_is_refused_at_run_time_with_the_same_reason(ro
 
 def test_controller_limit_turn_angle_and_failsafe_stages_change_from_the_next_track_error(ros_context, controller_file):
     h = Harness(ros_context, controller_file, stale_after_s=10.0)
-    params = Params(ros_context, h.executor, "/lqg_controller")
+    params = Params(ros_context, h.executor, "/atlantis/lqg_controller")
     try:  # each track error stamped now (the node's clock): a stamp from the future would be held
         far = dict(cross_track_m=4.0, cross_track_normalized=4.0 / 6.25, normalization_speed_mps=2.5, speed_mps=2.5)
         _, state = h.send(None, **far)
@@ -300,7 +300,7 @@ def test_ilos_gains_change_from_the_next_track_error_as_the_core_computes(ros_co
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
     executor.add_node(probe)
-    params = Params(ros_context, executor, "/ilos_controller")
+    params = Params(ros_context, executor, "/atlantis/ilos_controller")
     try:
         params.wait(lambda: pub.get_subscription_count() > 0 and node.command_pub.get_subscription_count() > 0)
         values = dict(node.p)
@@ -344,7 +344,7 @@ def test_ilos_gains_change_from_the_next_track_error_as_the_core_computes(ros_co
 
 def test_bridge_gps_std_and_centring_change_from_the_next_frame(ros_context):
     b = Bridge(ros_context, use_sim_time=True)
-    params = Params(ros_context, b.executor, "/can_bridge")
+    params = Params(ros_context, b.executor, "/atlantis/can_bridge")
     position = {"latitude_deg": 36.8, "longitude_deg": -121.8}
     velocity = {"velocity_east_mps": 2.0, "velocity_north_mps": 0.0, "satellites": 9, "counter": 0, "fix_status": 2}
     try:

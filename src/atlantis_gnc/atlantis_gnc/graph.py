@@ -43,13 +43,17 @@ class GraphError(RuntimeError):
 
 @dataclass(frozen=True)
 class NodeSpec:
-    """One node process: package, executable, parameter files and `-p name:=value` overrides."""
+    """One node process: package, executable, parameter files, `-p name:=value` overrides, and where it runs:
+    `namespace` (`-r __ns:=`; empty: the node's own default, /atlantis) and remap rules (`-r from:=to`).
+    `name` labels the process (its log file, its restart count); default the executable."""
 
     package: str
     executable: str
     params_files: Sequence[Path] = ()
     parameters: Mapping[str, object] = field(default_factory=dict)
     name: str = ""
+    namespace: str = ""
+    remaps: Sequence[str] = ()
 
     @property
     def label(self) -> str:
@@ -127,6 +131,10 @@ class NodeGraph:
             cmd += ["--params-file", str(params_file)]
         for key, value in spec.parameters.items():
             cmd += ["-p", f"{key}:={_ros_value(value)}"]
+        if spec.namespace:
+            cmd += ["-r", f"__ns:={spec.namespace}"]
+        for rule in spec.remaps:
+            cmd += ["-r", rule]
         log = open(self.log_dir / f"{spec.label}.log", "ab" if append else "wb")  # noqa: SIM115  (closed with the process)
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
         log.close()

@@ -17,7 +17,7 @@ import math
 import os
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import rclpy
@@ -27,19 +27,22 @@ from rclpy.experimental import EventsExecutor
 
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.core.guidance import GeoLine
-from atlantis_gnc.graph import NEVER, GraphError, NodeSpec, RestartPolicy, node_graph
+from atlantis_gnc.graph import NEVER, GraphError, NodeGraph, NodeSpec, RestartPolicy, node_graph
 from atlantis_gnc.nodes.foxglove_bridge import LIVE_VIEW_SUBSCRIPTIONS, live_view_nodes
+from atlantis_gnc.nodes.foxglove_bridge import PARAMETERS as FOXGLOVE_PARAMETERS
+from atlantis_gnc.ros.names import BOAT_NAMESPACE, boat_sim_remaps, boat_topic, namespace_of
 from atlantis_sim.core.scoring import CrossTrackScore, score
 from atlantis_sim.nodes.run_monitor import RunMonitor, RunSamples
 
-__all__ = ["Driver", "SimRun", "ClosedLoopRun", "run_sim", "straight_line", "back_and_forth", "UDP_MULTICAST_GROUP", "SIM_OVERLAY"]
+__all__ = ["Driver", "SimRun", "ClosedLoopRun", "run_sim", "run_boats", "straight_line", "back_and_forth", "UDP_MULTICAST_GROUP", "SIM_OVERLAY"]
 
 UDP_MULTICAST_GROUP = "239.74.163.2"
 """python-can's default IPv4 group; routed to loopback inside the private namespace (as in params/sim.yaml)."""
-CONTROLLER_STATE = "/atlantis/controller/state"
-RECORDER_WIRED = "/atlantis/recorder/wired"
+CONTROLLER_STATE = "controller/state"
+RECORDER_WIRED = "recorder/wired"
 """The recorder announces here that every topic it records is matched; the simulator starts after that, so a
 bag holds every sample of the run from `record_from_s` on, on a busy machine too."""
+FOXGLOVE_PORT = next(int(spec.default) for spec in FOXGLOVE_PARAMETERS if spec.name == "port")
 SIM_OVERLAY = "sim.yaml"
 """The parameter file every simulated node gets after its own (use_sim_time, the simulated bus)."""
 
@@ -72,7 +75,11 @@ class SimRun:
     wall_timeout_s: float = 300.0
     stop_when_done: bool = True
     live: bool = False
-    """Start the live view too (standard_views and the foxglove bridge on ws://127.0.0.1:8765)."""
+    """Start the live view too (standard_views and the foxglove bridge on ws://127.0.0.1:8765, the n-th boat of
+    :func:`run_boats` on 8765 + n)."""
+    namespace: str = BOAT_NAMESPACE
+    """The boat's namespace: every node's topics and services are in it; outside the default one the boat also has
+    its own /clock and /diagnostics (:func:`atlantis_gnc.ros.names.boat_sim_remaps`)."""
 
 
 @dataclass(frozen=True)
@@ -128,8 +135,9 @@ def _recorded_topics(run: SimRun, params_dir: Path) -> set[str]:
     else:
         data = yaml.safe_load((params_dir / "recorder.yaml").read_text())
         topics = {str(t) for t in data["/**/recorder"]["ros__parameters"]["topics"]}
-    if run.driver is not Driver.CONTROLLER:
-        topics.discard(CONTROLLER_STATE)  # the pilot and ILOS publish none: the recorder would wait for it forever
+    if run.driver is not Driver.CONTROLLER:  # the pilot and ILOS publish no state: the recorder would wait for it
+        state = boat_topic(run.namespace, CONTROLLER_STATE)
+        topics = {t for t in topics if boat_topic(run.namespace, t) != state}
     return topics
 
 
@@ -150,92 +158,156 @@ def run_domain(base: int) -> int:
 def run_sim(run: SimRun, *, params_dir: Path, log_dir: Path, domain_id: int | None = None) -> ClosedLoopRun:
     """Start the graph in a DDS domain of its own (:func:`run_domain`), run until `duration_s` of sim time (or the
     mission's end), stop it, score it."""
-    if run.can_interface == "udp_multicast" and os.environ.get("ATLANTIS_NETNS") != "private":
-        raise GraphError("udp_multicast CAN traffic must stay inside a private network namespace; "
-                         "run through scripts/atlantis.py (make demo / make test)")
-    one_process = run.can_interface == "virtual"  # a virtual bus does not cross processes: sim_with_bridge
-    if run.driver is Driver.CONTROLLER and run.controller_file is None:
-        raise GraphError("a controller run needs a controller file")
+    (result,) = run_boats([run], params_dir=params_dir, log_dir=log_dir, domain_id=domain_id)
+    return result
+
+
+def run_boats(runs: Sequence[SimRun], *, params_dir: Path, log_dir: Path,
+              domain_id: int | None = None) -> list[ClosedLoopRun]:
+    """Several boats at once, one per run, in one DDS domain of their own (:func:`run_domain`); each in its
+    `namespace` with its own CAN bus (`can_channel`), clock and diagnostics (:func:`boat_sim_remaps`), run, stopped
+    and scored as :func:`run_sim` does one. The results are in the order of `runs`."""
+    namespaces = [namespace_of(run.namespace) for run in runs]
+    if not runs or len(set(namespaces)) != len(runs):
+        raise GraphError(f"each boat needs a namespace of its own; found {namespaces}")
+    buses = [(run.can_interface, run.can_channel) for run in runs]
+    if len(set(buses)) != len(runs):
+        raise GraphError(f"each boat needs a CAN bus of its own; found {buses}")
+    for run in runs:
+        if run.can_interface == "udp_multicast" and os.environ.get("ATLANTIS_NETNS") != "private":
+            raise GraphError("udp_multicast CAN traffic must stay inside a private network namespace; "
+                             "run through scripts/atlantis.py (make demo / make test)")
+        if run.driver is Driver.CONTROLLER and run.controller_file is None:
+            raise GraphError("a controller run needs a controller file")
     env = dict(os.environ)
     base = int(env.get("ROS_DOMAIN_ID", "0")) if domain_id is None else domain_id
     env["ROS_DOMAIN_ID"] = str(run_domain(base))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    can = {"interface": run.can_interface, "channel": run.can_channel}
-    origin = {"origin_latitude_deg": run.lines[0].start_latitude_deg, "origin_longitude_deg": run.lines[0].start_longitude_deg}
-    sim = params_dir / SIM_OVERLAY  # use_sim_time and the simulated bus, as a user starting the graph by hand gives it
     context = Context()
     rclpy.init(context=context, domain_id=int(env.get("ROS_DOMAIN_ID", "0")))
     started = time.monotonic()
     try:
-        chain = ["/atlantis/track_error", "/atlantis/rudder/command"] + ([] if one_process else ["/diagnostics"])
-        monitor = RunMonitor(list(run.lines), settle_s=run.settle_s, matched_before_start=chain, context=context)
         executor = EventsExecutor(context=context)
-        executor.add_node(monitor)
         # The GNC nodes are restarted when they die (the plant waits for the step's command meanwhile, up to its
         # lockstep timeout); the simulator and the recorder are not: a new plant or bag would be another run.
         with node_graph(log_dir, env, RestartPolicy()) as graph:
-            recorded = _recorded_topics(run, params_dir)
-            if run.record_bag is not None:
-                graph.start(NodeSpec("atlantis_gnc", "recorder", [params_dir / "recorder.yaml", sim],
-                                     {"output": str(run.record_bag), "announce_wired": RECORDER_WIRED, **run.recorder,
-                                      "topics": sorted(recorded)}), NEVER)
-            if not one_process:
-                graph.start(NodeSpec("atlantis_can_bridge", "can_bridge", [params_dir / "can_bridge.yaml", sim], can))
-            graph.start(NodeSpec("atlantis_gnc", "line_guidance", [params_dir / "line_guidance.yaml", sim],
-                                 {"lines": _flat(run.lines), **run.guidance}))
-            if run.driver is Driver.CONTROLLER:
-                graph.start(NodeSpec("atlantis_gnc", "lqg_controller", [params_dir / "lqg_controller.yaml", sim],
-                                     {"controller_file": str(run.controller_file), **run.controller}))
-            elif run.driver is Driver.ILOS:
-                graph.start(NodeSpec("atlantis_gnc", "ilos_controller", [params_dir / "ilos_controller.yaml", sim],
-                                     dict(run.controller)))
-            else:
-                graph.start(NodeSpec("atlantis_sim", "identification_pilot", [params_dir / "identification_pilot.yaml", sim],
-                                     dict(run.pilot)))
-            if run.live:
-                for spec in live_view_nodes(params_dir, lines_flat=_flat(run.lines), use_sim_time=True):
-                    graph.start(spec)
-            # every node above and the monitor run on sim time: the plant starts its clock once they listen
-            listeners = len(graph.processes) + 1 + int(one_process)
-            wired = {  # the GNC chain, the scorer and the recorder subscribed before the first fix is sent
-                "/atlantis/gps/fix": 1, "/atlantis/rudder/angle": 1, "/atlantis/heading": 1, "/atlantis/gps/velocity": 1,
-                "/atlantis/water_speed": 1, "/atlantis/track_error": 2, "/atlantis/rudder/command": 2,
-                "/atlantis/wing/command": 1,  # guidance dead-reckons on the water speed; the bridge takes the wing's
-            }
-            wired = {t: n + int(t in recorded) for t, n in wired.items()}
-            if run.live:
-                wired = {t: wired.get(t, 0) + LIVE_VIEW_SUBSCRIPTIONS.get(t, 0) for t in {*wired, *LIVE_VIEW_SUBSCRIPTIONS}}
-            plant = {**can, **origin, "start_after_clock_subscribers": listeners, "start_after_truth_subscribers": 1,
-                     "start_after_subscribers": [f"{t}={n}" for t, n in wired.items()],
-                     **({"start_after_publishers": [f"{RECORDER_WIRED}=1"]} if run.record_bag is not None else {}),
-                     **run.sim}
-            if one_process:
-                graph.start(NodeSpec("atlantis_sim", "sim_with_bridge",
-                                     [params_dir / "plant_sim.yaml", params_dir / "can_bridge.yaml", sim], plant), NEVER)
-            else:
-                graph.start(NodeSpec("atlantis_sim", "plant_sim", [params_dir / "plant_sim.yaml", sim], plant), NEVER)
-            # Run to the end (the duration, or the mission's end), then on until the monitor holds every track
+            boats = [_start_boat(graph, run, i, params_dir, context) for i, run in enumerate(runs)]
+            for boat in boats:
+                executor.add_node(boat.monitor)
+            # Run to the end (the duration, or the mission's end), then on until each monitor holds every track
             # error and true state stamped up to it (each topic arrives in order): the score reads only those,
             # so where the run was stopped in wall time does not change it.
-            while not monitor.complete_until(run.duration_s, stop_when_done=run.stop_when_done):
+            while not all(b.monitor.complete_until(b.run.duration_s, stop_when_done=b.run.stop_when_done)
+                          for b in boats):
                 executor.spin_once(timeout_sec=0.05)
                 now = time.monotonic()
                 graph.supervise(now)
-                if now - started > run.wall_timeout_s:
-                    raise GraphError(
-                        f"the run reached only {monitor.sim_time_s:.1f} s of {run.duration_s} s sim time in "
-                        f"{run.wall_timeout_s} s wall time; node logs in {log_dir}"
-                    )
-            sim_s = monitor.end_s(run.duration_s, stop_when_done=run.stop_when_done)
-            steady = math.nan
-            if monitor.first_clock is not None:
-                wall0, sim0 = monitor.first_clock
-                steady = (monitor.sim_time_s - sim0) / max(time.monotonic() - wall0, 1e-9)
+                if now - started > max(run.wall_timeout_s for run in runs):
+                    reached = ", ".join(f"{b.monitor.sim_time_s:.1f} s of {b.run.duration_s} s" for b in boats)
+                    raise GraphError(f"the run reached only {reached} sim time in "
+                                     f"{max(run.wall_timeout_s for run in runs)} s wall time; node logs in {log_dir}")
+            steady = []
+            for boat in boats:
+                boat.sim_s = boat.monitor.end_s(boat.run.duration_s, stop_when_done=boat.run.stop_when_done)
+                rate = math.nan
+                if boat.monitor.first_clock is not None:
+                    wall0, sim0 = boat.monitor.first_clock
+                    rate = (boat.monitor.sim_time_s - sim0) / max(time.monotonic() - wall0, 1e-9)
+                steady.append(rate)
         exit_codes = graph.stop()
         wall_s = time.monotonic() - started
-        s = monitor.samples_until(sim_s)
-        result = score(s.cross_track_m, s.true_cross_track_m) if s.cross_track_m and s.true_cross_track_m else None
-        restarts = {label: n for label, n in graph.restart_counts.items() if n}
-        return ClosedLoopRun(result, s, exit_codes, wall_s, sim_s, steady, restarts)
+        results = []
+        for boat, rate in zip(boats, steady, strict=True):
+            s = boat.monitor.samples_until(boat.sim_s)
+            result = score(s.cross_track_m, s.true_cross_track_m) if s.cross_track_m and s.true_cross_track_m else None
+            codes = {_unprefixed(label, boat.prefix): code for label, code in exit_codes.items()
+                     if label in boat.labels}
+            restarts = {_unprefixed(label, boat.prefix): n for label, n in graph.restart_counts.items()
+                        if n and label in boat.labels}
+            results.append(ClosedLoopRun(result, s, codes, wall_s, boat.sim_s, rate, restarts))
+        return results
     finally:
         rclpy.try_shutdown(context=context)
+
+
+@dataclass
+class _Boat:
+    """One boat of :func:`run_boats` while it runs: its monitor, the labels of its processes in the graph."""
+
+    run: SimRun
+    monitor: RunMonitor
+    prefix: str
+    labels: set[str] = field(default_factory=set)
+    sim_s: float = math.nan
+
+
+def _unprefixed(label: str, prefix: str) -> str:
+    return label[len(prefix):] if prefix and label.startswith(prefix) else label
+
+
+def _start_boat(graph: NodeGraph, run: SimRun, index: int, params_dir: Path, context: Context) -> _Boat:
+    """Start one boat's processes in `graph` and build its monitor (in `context`)."""
+    ns = namespace_of(run.namespace)
+    remaps = boat_sim_remaps(ns)
+    default_ns = ns == "/" + BOAT_NAMESPACE
+    prefix = "" if default_ns else ns.strip("/").replace("/", ".") + "."
+    one_process = run.can_interface == "virtual"  # a virtual bus does not cross processes: sim_with_bridge
+    can = {"interface": run.can_interface, "channel": run.can_channel}
+    origin = {"origin_latitude_deg": run.lines[0].start_latitude_deg, "origin_longitude_deg": run.lines[0].start_longitude_deg}
+    sim = params_dir / SIM_OVERLAY  # use_sim_time and the simulated bus, as a user starting the graph by hand gives it
+    remapped = dict(rule.split(":=") for rule in remaps)
+    chain = [boat_topic(ns, "track_error"), boat_topic(ns, "rudder/command")]
+    if not one_process:
+        chain.append(remapped.get("/diagnostics", "/diagnostics"))
+    monitor = RunMonitor(list(run.lines), settle_s=run.settle_s, matched_before_start=chain, context=context,
+                         namespace=ns, clock_topic=remapped.get("/clock", "/clock"),
+                         diagnostics_topic=remapped.get("/diagnostics", "/diagnostics"))
+    boat = _Boat(run, monitor, prefix)
+
+    def start(spec: NodeSpec, policy: RestartPolicy | None = None) -> None:
+        spec = replace(spec, name=prefix + spec.label if prefix else spec.name, namespace=ns, remaps=tuple(remaps))
+        boat.labels.add(spec.label)
+        graph.start(spec, policy)
+
+    recorded = {boat_topic(ns, t) for t in _recorded_topics(run, params_dir)}
+    if run.record_bag is not None:
+        start(NodeSpec("atlantis_gnc", "recorder", [params_dir / "recorder.yaml", sim],
+                       {"output": str(run.record_bag), "announce_wired": RECORDER_WIRED, **run.recorder,
+                        "topics": sorted(recorded)}), NEVER)
+    if not one_process:
+        start(NodeSpec("atlantis_can_bridge", "can_bridge", [params_dir / "can_bridge.yaml", sim], can))
+    start(NodeSpec("atlantis_gnc", "line_guidance", [params_dir / "line_guidance.yaml", sim],
+                   {"lines": _flat(run.lines), **run.guidance}))
+    if run.driver is Driver.CONTROLLER:
+        start(NodeSpec("atlantis_gnc", "lqg_controller", [params_dir / "lqg_controller.yaml", sim],
+                       {"controller_file": str(run.controller_file), **run.controller}))
+    elif run.driver is Driver.ILOS:
+        start(NodeSpec("atlantis_gnc", "ilos_controller", [params_dir / "ilos_controller.yaml", sim],
+                       dict(run.controller)))
+    else:
+        start(NodeSpec("atlantis_sim", "identification_pilot", [params_dir / "identification_pilot.yaml", sim],
+                       dict(run.pilot)))
+    if run.live:
+        for spec in live_view_nodes(params_dir, lines_flat=_flat(run.lines), use_sim_time=True,
+                                    port=None if index == 0 else FOXGLOVE_PORT + index):
+            start(spec)
+    # every node above and the monitor run on sim time: the plant starts its clock once they listen
+    listeners = len(boat.labels) + 1 + int(one_process)
+    wired = {  # the GNC chain, the scorer and the recorder subscribed before the first fix is sent
+        "gps/fix": 1, "rudder/angle": 1, "heading": 1, "gps/velocity": 1,
+        "water_speed": 1, "track_error": 2, "rudder/command": 2,
+        "wing/command": 1,  # guidance dead-reckons on the water speed; the bridge takes the wing's
+    }
+    wired = {t: n + int(boat_topic(ns, t) in recorded) for t, n in wired.items()}
+    if run.live:
+        wired = {t: wired.get(t, 0) + LIVE_VIEW_SUBSCRIPTIONS.get(t, 0) for t in {*wired, *LIVE_VIEW_SUBSCRIPTIONS}}
+    plant = {**can, **origin, "start_after_clock_subscribers": listeners, "start_after_truth_subscribers": 1,
+             "start_after_subscribers": [f"{t}={n}" for t, n in sorted(wired.items())],
+             **({"start_after_publishers": [f"{RECORDER_WIRED}=1"]} if run.record_bag is not None else {}),
+             **run.sim}
+    if one_process:
+        start(NodeSpec("atlantis_sim", "sim_with_bridge",
+                       [params_dir / "plant_sim.yaml", params_dir / "can_bridge.yaml", sim], plant), NEVER)
+    else:
+        start(NodeSpec("atlantis_sim", "plant_sim", [params_dir / "plant_sim.yaml", sim], plant), NEVER)
+    return boat

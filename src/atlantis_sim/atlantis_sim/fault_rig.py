@@ -24,9 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import can
-
-from atlantis_can_bridge.core.bus import enlarge_receive_buffer
+from atlantis_can_bridge.core.bus import BusConfig, enlarge_receive_buffer
 from atlantis_can_bridge.core.dbc import CanCodec
 from atlantis_gnc.core.guidance import GeoLine
 from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
@@ -69,7 +67,7 @@ class BusLog:
         self.ids = {self.codec.frame_id(n): n for n in names}
         self.id_of = {n: i for i, n in self.ids.items()}
         self.bus_time_id = self.codec.frame_id("BusTime")
-        self.bus = can.Bus(interface=interface, channel=channel)
+        self.bus = BusConfig(interface, channel).open()
         enlarge_receive_buffer(self.bus, _RECEIVE_BUFFER_BYTES)
         self.raw: list[tuple[float, float, int, bytes, bool]] = []
         self.bus_s = math.nan

@@ -51,8 +51,7 @@ __all__ = ["Workflow", "Scenario", "identification_runs", "identify_model", "des
            "SCORE_KEYS"]
 
 ORIGIN_DEG = (36.8, -121.8)
-RUN_TOPICS = ["/atlantis/track_error", "/atlantis/rudder/command", "/atlantis/gps/fix", "/atlantis/gps/velocity",
-              "/atlantis/controller/state"]
+RUN_TOPICS = ["track_error", "rudder/command", "gps/fix", "gps/velocity", "controller/state"]
 """What the demo records of each run (the 100 Hz raw sensors are left to the recorder's defaults)."""
 PASS_MARGIN_S = 60.0
 """Sim time allowed per pass beyond length / speed (the turn, the capture); the run ends with the mission."""

@@ -2,7 +2,8 @@
 
 On the boat the interface is socketcan (can0); in tests python-can's virtual
 bus (one process) or udp_multicast (across processes, inside a private
-network namespace only). When to reopen a lost bus, and the back-off, are
+network namespace only; each multicast group is a bus of its own, so two
+simulated boats can share the machine). When to reopen a lost bus, and the back-off, are
 `core.link`'s.
 """
 
@@ -50,10 +51,27 @@ class BusConfig:
         kwargs: dict[str, Any] = {"interface": self.interface, "channel": self.channel}
         if self.interface not in _NO_BITRATE:
             kwargs["bitrate"] = self.bitrate
-        return can.Bus(**kwargs)
+        bus = can.Bus(**kwargs)
+        if self.interface == "udp_multicast":
+            _own_group_only(bus)
+        return bus
 
     def describe(self) -> str:
         return f"{self.interface}:{self.channel}"
+
+
+_IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)  # linux/in.h
+
+
+def _own_group_only(bus: can.BusABC) -> None:
+    """Receive only the bus's own multicast group. python-can binds every udp_multicast bus to the same port on
+    any address, and Linux then delivers a datagram to every socket of that port whose host joined the group
+    (IP_MULTICAST_ALL), so a second group on the machine would be the same bus."""
+    sock = socket.socket(fileno=os.dup(bus.fileno()))
+    try:
+        sock.setsockopt(socket.IPPROTO_IP, _IP_MULTICAST_ALL, 0)
+    finally:
+        sock.close()
 
 
 def is_bus_off(msg: can.Message) -> bool:

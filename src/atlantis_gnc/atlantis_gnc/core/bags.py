@@ -1,8 +1,10 @@
 """rosbag2 bags (through rosbags) of identification passes -> input/output records.
 
-A bag holds at least the guidance's /atlantis/track_error (5 Hz: cross-track
+A bag holds at least the guidance's track_error (5 Hz: cross-track
 Y, azimuth error psi, rudder angle delta, speed V) and the commands on
-/atlantis/rudder/command (the pilot stamps each with its track error's stamp).
+rudder/command (the pilot stamps each with its track error's stamp), in one
+boat's namespace (`/atlantis/track_error` by default; the readers find the
+boat, or are told which one when a bag holds several).
 A pass is a run of valid TRACKING samples on one line without gaps; it is
 resampled onto a regular grid of the GNC period laid on the samples' median
 phase (linear interpolation of the outputs; u(k) is the command that
@@ -34,6 +36,7 @@ from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+from .boat_names import BOAT_NAMESPACE, boat_topic, namespaces_with
 from .contract import GNC_PERIOD_S
 from .errors import BagCorruptError, BagError, MissingTopicError
 from .files import one_line
@@ -68,8 +71,9 @@ def _storage_errors() -> tuple[type[BaseException], ...]:
 
 _STORAGE_ERRORS = _storage_errors()
 
-TRACK_ERROR_TOPIC = "/atlantis/track_error"
-COMMAND_TOPIC = "/atlantis/rudder/command"
+TRACK_ERROR_TOPIC = "track_error"
+COMMAND_TOPIC = "rudder/command"
+"""Relative to the boat's namespace, as the nodes name them."""
 _TRACKING = 0  # atlantis_msgs/TrackError.PHASE_TRACKING
 
 Progress = Callable[[str, float], None]
@@ -127,8 +131,9 @@ def read_passes(
     *,
     typestore: Typestore | None = None,
     progress: Progress | None = None,
+    namespace: str | None = None,
 ) -> list[IoRecord]:
-    """Every pass of every bag, in order.
+    """Every pass of every bag, in order: the boat's in `namespace` (None: the only boat in each bag).
 
     Raises
     ------
@@ -138,7 +143,7 @@ def read_passes(
     store = typestore or atlantis_typestore()
     records: list[IoRecord] = []
     for path in paths:
-        errors, commands = _read_bag(Path(path), store, progress)
+        errors, commands = _read_bag(Path(path), store, progress, namespace)
         records.extend(_passes(Path(path), errors, commands, options))
     if not records:
         raise BagError(
@@ -180,8 +185,13 @@ def _check_layout(path: Path) -> None:
 
 
 def read_messages(path: str | os.PathLike[str], topics: Sequence[str], *, typestore: Typestore,
-                  required: Sequence[str] | None = None, progress: Progress | None = None) -> BagMessages:
+                  required: Sequence[str] | None = None, progress: Progress | None = None,
+                  namespace: str | None = None) -> BagMessages:
     """Deserialize every message of `topics` in one bag; every failure is a BagError naming the bag.
+
+    A relative topic ('track_error') is the boat's in `namespace`; with None, in the one namespace of the bag that
+    has the first relative topic (a bag of one boat needs no name; of several, BagError lists them). The messages
+    are keyed by the names asked for.
 
     Raises
     ------
@@ -200,13 +210,14 @@ def read_messages(path: str | os.PathLike[str], topics: Sequence[str], *, typest
     try:
         with Reader(path) as reader:
             by_topic = {c.topic: c for c in reader.connections}
-            missing = [t for t in required if t not in by_topic]
+            asked = _resolve(path, topics, by_topic, namespace)  # fully qualified name -> the name asked for
+            missing = [name for name, asked_as in asked.items() if asked_as in required and name not in by_topic]
             if missing:
                 raise MissingTopicError(f"{path}: missing topics {missing}; the bag has {sorted(by_topic)}")
             start, span = reader.start_time, max(reader.duration, 1)
-            wanted = [c for c in reader.connections if c.topic in found]
+            wanted = [c for c in reader.connections if c.topic in asked]
             for i, (connection, timestamp, raw) in enumerate(reader.messages(connections=wanted)):
-                found[connection.topic].append((timestamp, typestore.deserialize_cdr(raw, connection.msgtype)))
+                found[asked[connection.topic]].append((timestamp, typestore.deserialize_cdr(raw, connection.msgtype)))
                 if progress is not None and i % 2000 == 0:
                     progress(path.name, (timestamp - start) / span)
     except BagError:
@@ -214,12 +225,25 @@ def read_messages(path: str | os.PathLike[str], topics: Sequence[str], *, typest
     except _STORAGE_ERRORS as exc:
         raise BagCorruptError(f"{path}: cannot read the bag, damaged or truncated "
                               f"({type(exc).__name__}: {one_line(exc)})") from exc
-    for topic in required:
-        if not found[topic]:
-            raise MissingTopicError(f"{path}: no messages on {topic}")
+    for name, asked_as in asked.items():
+        if asked_as in required and not found[asked_as]:
+            raise MissingTopicError(f"{path}: no messages on {name}")
     if progress is not None:
         progress(path.name, 1.0)
     return BagMessages(path, found, tuple(sorted(by_topic)))
+
+
+def _resolve(path: Path, topics: Sequence[str], in_bag: Iterable[str], namespace: str | None) -> dict[str, str]:
+    """{fully qualified name: name asked for} of `topics`; relative ones in `namespace` or the bag's one boat."""
+    relative = [t for t in topics if not t.startswith("/")]
+    boat = BOAT_NAMESPACE if namespace is None else namespace
+    if relative and namespace is None:
+        boats = namespaces_with(relative[0], in_bag)
+        if len(boats) > 1:
+            raise BagError(f"{path}: the bag holds {relative[0]} of {len(boats)} boats ({', '.join(boats)}); "
+                           "name the boat's namespace (--namespace)")
+        boat = boats[0] if boats else BOAT_NAMESPACE
+    return {boat_topic(boat, t): t for t in topics}
 
 
 def stamp_ns(msg: Any) -> int:
@@ -227,8 +251,10 @@ def stamp_ns(msg: Any) -> int:
     return int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec)
 
 
-def _read_bag(path: Path, store: Typestore, progress: Progress | None) -> tuple[np.ndarray, np.ndarray]:
-    bag = read_messages(path, (TRACK_ERROR_TOPIC, COMMAND_TOPIC), typestore=store, progress=progress)
+def _read_bag(path: Path, store: Typestore, progress: Progress | None,
+              namespace: str | None) -> tuple[np.ndarray, np.ndarray]:
+    bag = read_messages(path, (TRACK_ERROR_TOPIC, COMMAND_TOPIC), typestore=store, progress=progress,
+                        namespace=namespace)
     try:
         errors = [(stamp_ns(m), m.line_id, float(m.valid), m.phase, m.cross_track_m, m.azimuth_error_rad,
                    m.rudder_angle_rad, m.speed_mps) for _, m in bag.messages[TRACK_ERROR_TOPIC]]

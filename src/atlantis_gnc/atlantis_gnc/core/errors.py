@@ -25,6 +25,7 @@ __all__ = [
     "BagError",
     "BagCorruptError",
     "MissingTopicError",
+    "NamespaceError",
 ]
 
 
@@ -101,3 +102,7 @@ class BagCorruptError(BagError):
 
 class MissingTopicError(BagError):
     """A bag without a topic the tool needs, or with no message on it."""
+
+
+class NamespaceError(AtlantisGncError, ValueError):
+    """A namespace ROS would refuse: not names of letters, digits and '_' (not leading with a digit) between '/'."""

@@ -38,12 +38,11 @@ from atlantis_gnc.core import live_view
 from atlantis_gnc.core.views import TrackHistory, mission_lines
 from atlantis_gnc.graph import NodeSpec
 from atlantis_gnc.nodes.standard_views import VIEW_INPUT_QOS
-from atlantis_gnc.ros import ParameterSpec, declare_parameters, run_node, stamp_to_ns
+from atlantis_gnc.ros import ParameterSpec, declare_parameters, in_boat_namespace, run_node, stamp_to_ns
 from atlantis_msgs.msg import ControllerState, RudderAngle, RudderCommand, TrackError
 
-__all__ = ["FoxgloveBridgeNode", "main", "PARAMETERS", "DEFAULT_NAMESPACE", "live_view_nodes", "LIVE_VIEW_SUBSCRIPTIONS"]
+__all__ = ["FoxgloveBridgeNode", "main", "PARAMETERS", "live_view_nodes", "LIVE_VIEW_SUBSCRIPTIONS"]
 
-DEFAULT_NAMESPACE = "atlantis"
 _METRES_PER_DEG = 111_320.0  # along a meridian; only spaces the track's points
 _COVARIANCE_TYPES = {
     NavSatFix.COVARIANCE_TYPE_UNKNOWN: LocationFixPositionCovarianceType.Unknown,
@@ -82,8 +81,7 @@ def _timestamp(stamp_ns: int) -> Timestamp:
 
 class FoxgloveBridgeNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        node_options.setdefault("namespace", DEFAULT_NAMESPACE)
-        super().__init__("foxglove_bridge", **node_options)
+        super().__init__("foxglove_bridge", **in_boat_namespace(node_options))
         self.p = declare_parameters(self, PARAMETERS)
         self.add_post_set_parameters_callback(self.on_parameters_set)
         self.lines = [(line.line_id, line.start_latitude_deg, line.start_longitude_deg, line.end_latitude_deg,
@@ -205,10 +203,10 @@ class FoxgloveBridgeNode(Node):
 
 
 LIVE_VIEW_SUBSCRIPTIONS = {
-    "/atlantis/gps/fix": 2, "/atlantis/gps/velocity": 1, "/atlantis/heading": 1, "/atlantis/track_error": 2,
-    "/atlantis/rudder/angle": 1, "/atlantis/rudder/command": 1, "/atlantis/controller/state": 1,
+    "gps/fix": 2, "gps/velocity": 1, "heading": 1, "track_error": 2,
+    "rudder/angle": 1, "rudder/command": 1, "controller/state": 1,
 }
-"""The subscriptions the two live-view nodes add to the graph (default namespace): a simulator that waits for
+"""The subscriptions the two live-view nodes add to the graph (names relative to the boat's namespace): a simulator that waits for
 'topic=count' subscribers before its first fix (plant_sim's start_after_subscribers) counts these too, or it
 could start before the GNC chain is wired. With use_sim_time each node also subscribes to /clock."""
 

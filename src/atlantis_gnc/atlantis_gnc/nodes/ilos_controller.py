@@ -1,8 +1,10 @@
 """ilos_controller: the peer baseline of the comparisons, ILOS guidance with a speed-scheduled heading loop.
 
-Subscribes  /atlantis/track_error (atlantis_msgs/TrackError)
-Publishes   /atlantis/rudder/command (atlantis_msgs/RudderCommand), stamped
+Subscribes  track_error (atlantis_msgs/TrackError)
+Publishes   rudder/command (atlantis_msgs/RudderCommand), stamped
             with the track error's stamp (the fix it answers)
+Namespace   the names above are relative: in the boat's namespace, /atlantis by
+            default (`-r __ns:=/boat1` moves them; atlantis_gnc.ros.names)
 
 Not the product: the comparison controller of issue 12 (Børhaug, Pavlov and
 Pettersen's ILOS; atlantis_gnc.core.ilos), run in the lockstep graph in place
@@ -26,6 +28,7 @@ from atlantis_gnc.ros import (
     LOSSLESS_QOS,
     ParameterSpec,
     declare_parameters,
+    in_boat_namespace,
     ns_to_stamp,
     run_node,
     stamp_to_ns,
@@ -57,15 +60,15 @@ _MODES = {"control": RudderCommand.MODE_CONTROL, "turn": RudderCommand.MODE_OPEN
 
 class IlosControllerNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("ilos_controller", **node_options)
+        super().__init__("ilos_controller", **in_boat_namespace(node_options))
         p = declare_parameters(self, PARAMETERS, apply=self.apply_parameters)
         self.p = p
         params = ilos_parameters_from_settings(p)
         self.loop = IlosLoop(params, turn_rudder_angle_rad=math.radians(p["turn_rudder_angle_deg"]),
                              cross_track_limit_m=p["cross_track_limit_m"])
         self.last_command: RudderCommand | None = None
-        self.command_pub = self.create_publisher(RudderCommand, "/atlantis/rudder/command", LOSSLESS_QOS)
-        self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, COMMAND_QOS)
+        self.command_pub = self.create_publisher(RudderCommand, "rudder/command", LOSSLESS_QOS)
+        self.create_subscription(TrackError, "track_error", self.on_track_error, COMMAND_QOS)
         self.get_logger().info(f"ILOS baseline: {params}")
 
     def apply_parameters(self, p: dict[str, Any], changed: frozenset[str]) -> None:

@@ -1,13 +1,15 @@
 """line_guidance: one GNC step per paced GPS fix: the track error to the active line.
 
-Subscribes  /atlantis/gps/fix (sensor_msgs/NavSatFix: paces the step),
-            /atlantis/gps/velocity (geometry_msgs/TwistStamped, ENU),
-            /atlantis/rudder/angle, /atlantis/heading (the course when the boat
-            is too slow; yaw and yaw rate), /atlantis/water_speed (dead reckoning)
-Publishes   /atlantis/track_error (atlantis_msgs/TrackError), stamped with the
+Subscribes  gps/fix (sensor_msgs/NavSatFix: paces the step),
+            gps/velocity (geometry_msgs/TwistStamped, ENU),
+            rudder/angle, heading (the course when the boat
+            is too slow; yaw and yaw rate), water_speed (dead reckoning)
+Publishes   track_error (atlantis_msgs/TrackError), stamped with the
             fix's time, one per paced fix (valid or not, with the reason);
             the same fix again gets the same message again
-Service     /atlantis/set_mission (atlantis_msgs/SetMission)
+Service     set_mission (atlantis_msgs/SetMission)
+Namespace   the names above are relative: in the boat's namespace, /atlantis by
+            default (`-r __ns:=/boat1` moves them; atlantis_gnc.ros.names)
 
 The step runs when a fix that paces it arrives (atlantis_gnc.core.pacing:
 with the 10 Hz GPS and `gnc_period_s` 0.2 s, every other fix), from the
@@ -68,6 +70,7 @@ from atlantis_gnc.ros import (
     SENSOR_STREAM_QOS,
     ParameterSpec,
     declare_parameters,
+    in_boat_namespace,
     ns_to_stamp,
     run_node,
     stamp_to_ns,
@@ -168,8 +171,8 @@ class _MissionService:
         self.max_lines, self.max_line_length_m = max_lines, max_line_length_m
         self.lock = threading.Lock()
         self.slot: Mission | None = None
-        self.node = Node("line_guidance_mission", context=owner.context)
-        self.node.create_service(SetMission, "/atlantis/set_mission", self.on_set_mission)
+        self.node = Node("line_guidance_mission", namespace=owner.get_namespace(), context=owner.context)
+        self.node.create_service(SetMission, "set_mission", self.on_set_mission)
         self.executor = SingleThreadedExecutor(context=owner.context)
         self.executor.add_node(self.node)
         self.stop = threading.Event()
@@ -218,7 +221,7 @@ class _MissionService:
 
 class LineGuidanceNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("line_guidance", **node_options)
+        super().__init__("line_guidance", **in_boat_namespace(node_options))
         p = declare_parameters(self, PARAMETERS, apply=self.apply_parameters)
         self.p = p
         self.normalization = _normalization(p)
@@ -259,12 +262,12 @@ class LineGuidanceNode(Node):
         self.dead_reckoned_steps = 0
         self.reckoning_since_ns: int | None = None  # first step of the current run of dead-reckoned ones
 
-        self.create_subscription(NavSatFix, "/atlantis/gps/fix", self.on_fix, SENSOR_STREAM_QOS)
-        self.create_subscription(TwistStamped, "/atlantis/gps/velocity", self.on_velocity, SENSOR_STREAM_QOS)
-        self.create_subscription(RudderAngle, "/atlantis/rudder/angle", self.on_rudder, SENSOR_STREAM_QOS)
-        self.create_subscription(Heading, "/atlantis/heading", self.on_heading, SENSOR_STREAM_QOS)
-        self.create_subscription(WaterSpeed, "/atlantis/water_speed", self.on_water_speed, SENSOR_STREAM_QOS)
-        self.publisher = self.create_publisher(TrackError, "/atlantis/track_error", LOSSLESS_QOS)
+        self.create_subscription(NavSatFix, "gps/fix", self.on_fix, SENSOR_STREAM_QOS)
+        self.create_subscription(TwistStamped, "gps/velocity", self.on_velocity, SENSOR_STREAM_QOS)
+        self.create_subscription(RudderAngle, "rudder/angle", self.on_rudder, SENSOR_STREAM_QOS)
+        self.create_subscription(Heading, "heading", self.on_heading, SENSOR_STREAM_QOS)
+        self.create_subscription(WaterSpeed, "water_speed", self.on_water_speed, SENSOR_STREAM_QOS)
+        self.publisher = self.create_publisher(TrackError, "track_error", LOSSLESS_QOS)
         self.missions = _MissionService(self, max_lines=p["max_lines"], max_line_length_m=p["max_line_length_m"])
 
     def apply_parameters(self, p: dict[str, Any], changed: frozenset[str]) -> None:

@@ -1,11 +1,13 @@
 """lqg_controller: track error in, rudder-rate command out, one step per track error (5 Hz).
 
-Subscribes  /atlantis/track_error (atlantis_msgs/TrackError)
-Publishes   /atlantis/rudder/command (atlantis_msgs/RudderCommand), stamped
+Subscribes  track_error (atlantis_msgs/TrackError)
+Publishes   rudder/command (atlantis_msgs/RudderCommand), stamped
             with the track error's stamp (the fix it answers)
-            /atlantis/wing/command (atlantis_msgs/WingCommand), with each
+            wing/command (atlantis_msgs/WingCommand), with each
             command: TRIM, or FEATHER while the rudder is centred
-            /atlantis/controller/state (atlantis_msgs/ControllerState)
+            controller/state (atlantis_msgs/ControllerState)
+Namespace   the names above are relative: in the boat's namespace, /atlantis by
+            default (`-r __ns:=/boat1` moves them; atlantis_gnc.ros.names)
 
 Every track error gets exactly one command; a duplicate or out-of-order
 stamp is refused and counted (the estimator does not step again), and the
@@ -48,6 +50,7 @@ from atlantis_gnc.ros import (
     LOSSLESS_QOS,
     ParameterSpec,
     declare_parameters,
+    in_boat_namespace,
     ns_to_stamp,
     run_node,
     stamp_to_ns,
@@ -136,7 +139,7 @@ def control_input(msg: TrackError) -> ControlInput:
 
 class LqgControllerNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("lqg_controller", **node_options)
+        super().__init__("lqg_controller", **in_boat_namespace(node_options))
         p = declare_parameters(self, PARAMETERS, apply=self.apply_parameters)
         if not p["controller_file"]:
             raise ValueError("parameter controller_file is required (a file written by `design`)")
@@ -172,10 +175,10 @@ class LqgControllerNode(Node):
         self.last_failsafe = Failsafe.NONE
         self.gate_burst = 0
         self.deadline_missed = False
-        self.command_pub = self.create_publisher(RudderCommand, "/atlantis/rudder/command", LOSSLESS_QOS)
-        self.wing_pub = self.create_publisher(WingCommand, "/atlantis/wing/command", LOSSLESS_QOS)
-        self.state_pub = self.create_publisher(ControllerState, "/atlantis/controller/state", LOSSLESS_QOS)
-        self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, COMMAND_QOS)
+        self.command_pub = self.create_publisher(RudderCommand, "rudder/command", LOSSLESS_QOS)
+        self.wing_pub = self.create_publisher(WingCommand, "wing/command", LOSSLESS_QOS)
+        self.state_pub = self.create_publisher(ControllerState, "controller/state", LOSSLESS_QOS)
+        self.create_subscription(TrackError, "track_error", self.on_track_error, COMMAND_QOS)
         self.deadline_timer = self.create_timer(self.timeout_ns / 1e9, self.on_deadline)
         self.get_logger().info(
             f"{self.design.kind.name} controller, order {self.design.model.n_states}, "

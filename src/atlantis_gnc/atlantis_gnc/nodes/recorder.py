@@ -36,21 +36,22 @@ from std_msgs.msg import Empty
 from atlantis_gnc.core.bag_writer import STORAGES, BagWriteError, BagWriter, SplitPolicy
 from atlantis_gnc.core.bags import atlantis_typestore
 from atlantis_gnc.core.recording import ClockGate, qos_record, subscription_policy
-from atlantis_gnc.ros import ParameterSpec, declare_parameters, run_node
+from atlantis_gnc.ros import ParameterSpec, declare_parameters, in_boat_namespace, run_node
 from atlantis_gnc.ros.params import with_read_only_reason
 
 __all__ = ["RecorderNode", "main", "PARAMETERS", "IDENTIFICATION_TOPICS", "header_stamp_ns"]
 
 IDENTIFICATION_TOPICS = [
-    "/atlantis/track_error", "/atlantis/rudder/command", "/atlantis/gps/fix", "/atlantis/gps/velocity",
-    "/atlantis/heading", "/atlantis/rudder/angle", "/atlantis/water_speed",
+    "track_error", "rudder/command", "gps/fix", "gps/velocity",
+    "heading", "rudder/angle", "water_speed",
 ]
 """What an identification pass needs, and the raw sensors behind it."""
 
 PARAMETERS = with_read_only_reason((
     ParameterSpec("output", "", "bag directory to create (must not exist)", read_only=True),
     ParameterSpec("storage", "mcap", "rosbag2 storage: mcap or sqlite3 (both readable after a crash)", read_only=True),
-    ParameterSpec("topics", IDENTIFICATION_TOPICS, "topics to record", read_only=True),
+    ParameterSpec("topics", IDENTIFICATION_TOPICS, "topics to record; a relative name is in the recorder's namespace "
+                  "(the boat's)", read_only=True),
     ParameterSpec("discovery_period_s", 0.5, "how often to look for the types of topics not yet seen, s (wall)", 0.05, 10.0, read_only=True),
     ParameterSpec("queue_depth", 1000, "subscription queue depth", 1, 100000, read_only=True),
     ParameterSpec("announce_wired", "", "once every recorded topic's subscription has matched a publisher, create a "
@@ -71,7 +72,7 @@ PARAMETERS = with_read_only_reason((
 
 class RecorderNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("recorder", **node_options)
+        super().__init__("recorder", **in_boat_namespace(node_options))
         p = declare_parameters(self, PARAMETERS)
         if not p["output"]:
             raise ValueError("parameter output (the bag directory) is required")
@@ -85,7 +86,7 @@ class RecorderNode(Node):
             self.writer.open()
         except BagWriteError as exc:
             raise ValueError(f"cannot create the bag {self.path}: {exc}") from exc
-        self.pending = set(p["topics"])
+        self.pending = {self._resolved(topic) for topic in p["topics"]}
         self.counts: dict[str, int] = {}
         self.depth = p["queue_depth"]
         self.closed = False
@@ -144,6 +145,12 @@ class RecorderNode(Node):
             self.create_subscription(msg_class, topic, self._writer_for(topic, connection, has_header), qos, raw=True)
             self.pending.discard(topic)
             self.get_logger().info(f"recording {topic} [{msgtype}], offered {[q.reliability.name for q in offered]}")
+
+    def _resolved(self, topic: str) -> str:
+        try:
+            return self.resolve_topic_name(topic)
+        except Exception as exc:  # rclpy raises its own name errors
+            raise ValueError(f"parameter topics: {topic!r} is not a valid ROS topic name ({exc})") from exc
 
     def _writer_for(self, topic: str, connection: Connection, has_header: bool) -> Any:
         def write(data: bytes) -> None:

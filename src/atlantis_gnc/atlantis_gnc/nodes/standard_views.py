@@ -59,15 +59,14 @@ from atlantis_gnc.ros import (
     LATCHED_QOS,
     ParameterSpec,
     declare_parameters,
+    in_boat_namespace,
     ns_to_stamp,
     run_node,
     stamp_to_ns,
 )
 from atlantis_msgs.msg import Heading, TrackError
 
-__all__ = ["StandardViewsNode", "main", "PARAMETERS", "DEFAULT_NAMESPACE", "VIEW_QOS", "VIEW_INPUT_QOS"]
-
-DEFAULT_NAMESPACE = "atlantis"
+__all__ = ["StandardViewsNode", "main", "PARAMETERS", "VIEW_QOS", "VIEW_INPUT_QOS"]
 
 VIEW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 """The views: reliable (rviz's default subscription is reliable; a reliable publisher serves best effort too)."""
@@ -113,8 +112,7 @@ def _color(r: float, g: float, b: float, a: float = 1.0) -> ColorRGBA:
 
 class StandardViewsNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        node_options.setdefault("namespace", DEFAULT_NAMESPACE)
-        super().__init__("standard_views", **node_options)
+        super().__init__("standard_views", **in_boat_namespace(node_options))
         self.p = declare_parameters(self, PARAMETERS)
         self.add_post_set_parameters_callback(self.on_parameters_set)
         self.lines: dict[int, GeoLine] = {line.line_id: line for line in mission_lines(self.p["lines"])}

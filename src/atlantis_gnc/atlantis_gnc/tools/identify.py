@@ -213,6 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--min-pass-s", type=number(float, minimum=0.0), default=30.0, help="shortest usable pass, s")
     parser.add_argument("--min-fit-pct", type=number(float, minimum=-1e300, strict=False), default=DEFAULT_MIN_FIT_PCT,
                         help="refuse a model whose held-out windowed fit of any output is below this, percent")
+    parser.add_argument("--namespace", help="the boat's namespace in the bags (default: each bag's only boat)")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--force", action="store_true", help="write the model even when refused (marked forced)")
     args = parser.parse_args(argv)
@@ -221,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
         kind = Normalization[args.normalization.upper()]
         options = PassOptions(normalization=SpeedNormalization(kind, args.speed_floor_mps), settle_s=args.settle_s,
                               min_pass_s=args.min_pass_s)
-        records = read_passes(args.bags, options, progress=_progress)
+        records = read_passes(args.bags, options, progress=_progress, namespace=args.namespace)
         train, held = split_passes(records, args.holdout_every)
         print(f"[identify] {len(records)} passes: {len(train)} to identify, {len(held)} held out", file=sys.stderr)
         feedback = feedback_strength(train)

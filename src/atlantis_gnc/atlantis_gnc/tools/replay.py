@@ -1,9 +1,11 @@
 """replay: a field log's track errors through a controller file, offline; what it would command beside what was.
 
     atlantis-replay BAG --controller CONTROLLER.yaml [--out DIR] [--params lqg_controller.yaml] [--no-plot]
+                    [--namespace /boat1]
 
-Reads /atlantis/track_error (stamps, phases and order as recorded) and, when
-present, /atlantis/rudder/command from the bag, runs the track errors through
+Reads track_error (stamps, phases and order as recorded) and, when present,
+rudder/command of the bag's boat (`--namespace`, needed only when the bag
+holds several; default /atlantis), runs the track errors through
 the controller (the lqg_controller node's own conversion and per-step core,
 atlantis_gnc.core.control_loop, through atlantis_gnc.core.replay) with the
 node's parameters (its declared defaults, then each --params file), each
@@ -173,7 +175,7 @@ def plot(path: Path, result: ReplayResult, *, title: str) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="atlantis-replay", description=__doc__.splitlines()[0])
-    parser.add_argument("bag", type=Path, help="rosbag2 bag (directory) with /atlantis/track_error")
+    parser.add_argument("bag", type=Path, help="rosbag2 bag (directory) with a boat's track_error")
     parser.add_argument("--controller", required=True, type=Path, help="controller file (the one flown, or a new design)")
     parser.add_argument("--out", type=Path, help="output directory (default: BAG_replay beside the bag)")
     parser.add_argument("--params", type=Path, action="append", default=[],
@@ -185,13 +187,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="the command that propagates the estimator: the recorded one, which the boat received "
                              "(default), or the replayed one (open loop: its estimate drifts from the boat's)")
     parser.add_argument("--no-plot", action="store_true", help="skip replay.png")
+    parser.add_argument("--namespace", help="the boat's namespace in the bag (default: the bag's only boat)")
     args = parser.parse_args(argv)
     try:
         design = load_controller(args.controller)
         parameters = loop_parameters(args.params)
         loop = control_loop(design, parameters)
         bag = read_messages(args.bag, (TRACK_ERROR_TOPIC, COMMAND_TOPIC), typestore=atlantis_typestore(),
-                            required=(TRACK_ERROR_TOPIC,))
+                            required=(TRACK_ERROR_TOPIC,), namespace=args.namespace)
         result = replay(loop, _inputs(bag.messages[TRACK_ERROR_TOPIC], args.bag),
                         _commands(bag.messages[COMMAND_TOPIC], args.bag), now=args.now,
                         propagate_recorded=args.estimator_input == "recorded")

@@ -1,9 +1,11 @@
 """identification_pilot: drives the identification passes of section 5.1 in place of the controller.
 
-Subscribes  /atlantis/track_error (from line_guidance, at the GNC rate)
-Publishes   /atlantis/rudder/command (mode OPEN_LOOP; HOLD when the track
+Subscribes  track_error (from line_guidance, at the GNC rate)
+Publishes   rudder/command (mode OPEN_LOOP; HOLD when the track
             error is invalid or the mission is done), stamped with the track
             error's stamp, so a bag pairs each command with its sample.
+Namespace   the names above are relative: in the boat's namespace, /atlantis by
+            default (`-r __ns:=/boat1` moves them; atlantis_gnc.ros.names)
 
 The pilot is atlantis_sim.core.pilot: pseudo-random maximum-rate slews and holds
 of several lengths on the passes (PRBS-like), the rudder kept within
@@ -18,7 +20,7 @@ from typing import Any
 
 from rclpy.node import Node
 
-from atlantis_gnc.ros import COMMAND_QOS, ParameterSpec, declare_parameters, run_node, stamp_to_ns
+from atlantis_gnc.ros import COMMAND_QOS, ParameterSpec, declare_parameters, in_boat_namespace, run_node, stamp_to_ns
 from atlantis_gnc.ros.params import with_read_only_reason
 from atlantis_msgs.msg import RudderCommand, TrackError
 from atlantis_sim.core.pilot import IdentificationPilot, PilotParameters
@@ -42,7 +44,7 @@ PARAMETERS = with_read_only_reason((
 
 class IdentificationPilotNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("identification_pilot", **node_options)
+        super().__init__("identification_pilot", **in_boat_namespace(node_options))
         p = declare_parameters(self, PARAMETERS)
         self.pilot = IdentificationPilot(PilotParameters(
             rudder_rate_rad_s=math.radians(p["rudder_rate_deg_s"]), rudder_limit_rad=math.radians(p["rudder_limit_deg"]),
@@ -50,8 +52,8 @@ class IdentificationPilotNode(Node):
             azimuth_excursion_rad=math.radians(p["azimuth_excursion_deg"]),
             turn_rudder_angle_rad=math.radians(p["turn_rudder_angle_deg"]), gnc_period_s=p["gnc_period_s"], seed=p["seed"],
         ))
-        self.command_pub = self.create_publisher(RudderCommand, "/atlantis/rudder/command", COMMAND_QOS)
-        self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, COMMAND_QOS)
+        self.command_pub = self.create_publisher(RudderCommand, "rudder/command", COMMAND_QOS)
+        self.create_subscription(TrackError, "track_error", self.on_track_error, COMMAND_QOS)
 
     def on_track_error(self, msg: TrackError) -> None:
         values = (msg.cross_track_m, msg.azimuth_error_rad, msg.rudder_angle_rad)

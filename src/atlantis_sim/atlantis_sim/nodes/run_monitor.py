@@ -26,7 +26,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from atlantis_gnc.core.guidance import GeoLine
-from atlantis_gnc.ros import LOSSLESS_QOS, stamp_to_ns
+from atlantis_gnc.ros import BOAT_NAMESPACE, LOSSLESS_QOS, stamp_to_ns
 from atlantis_msgs.msg import ControllerState, RudderCommand, TrackError, TrueState
 from atlantis_sim.core.scoring import ScoringWindow, TrackSample, TruthSample, in_windows, scoring_windows
 
@@ -97,8 +97,11 @@ class RunSamples:
 
 class RunMonitor(Node):
     def __init__(self, lines: list[GeoLine], *, settle_s: float, max_gap_s: float = 2.0,
-                 matched_before_start: Sequence[str] = (), context: Context | None = None) -> None:
-        super().__init__("run_monitor", context=context)
+                 matched_before_start: Sequence[str] = (), context: Context | None = None,
+                 namespace: str = BOAT_NAMESPACE, clock_topic: str = "/clock", diagnostics_topic: str = "/diagnostics") -> None:
+        """Watch the boat in `namespace`; `clock_topic` and `diagnostics_topic` are the boat's (remapped for a
+        boat outside the default namespace); `matched_before_start` are fully qualified names."""
+        super().__init__("run_monitor", namespace=namespace, context=context)
         self.lines = {line.line_id: line for line in lines}
         self.settle_s = settle_s
         self.max_gap_s = max_gap_s
@@ -112,11 +115,11 @@ class RunMonitor(Node):
         self.commands: list[tuple[float, int, float]] = []
         self.states: list[tuple[float, int]] = []
         self.diagnostics: list[DiagnosticEvent] = []
-        self.create_subscription(Clock, "/clock", self.on_clock, 10)
-        self.create_subscription(TrackError, "/atlantis/track_error", self.on_track_error, LOSSLESS_QOS)
-        self.create_subscription(RudderCommand, "/atlantis/rudder/command", self.on_command, LOSSLESS_QOS)
-        self.create_subscription(ControllerState, "/atlantis/controller/state", self.on_state, LOSSLESS_QOS)
-        self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, LOSSLESS_QOS)
+        self.create_subscription(Clock, clock_topic, self.on_clock, 10)
+        self.create_subscription(TrackError, "track_error", self.on_track_error, LOSSLESS_QOS)
+        self.create_subscription(RudderCommand, "rudder/command", self.on_command, LOSSLESS_QOS)
+        self.create_subscription(ControllerState, "controller/state", self.on_state, LOSSLESS_QOS)
+        self.create_subscription(DiagnosticArray, diagnostics_topic, self.on_diagnostics, LOSSLESS_QOS)
         # The simulator starts once it sees the true-state subscription matched (start_after_truth_subscribers).
         # That subscription is made only when the ones in `matched_before_start` have matched their publishers,
         # so the run cannot start before this scorer hears the GNC chain. (Seen: a second RunMonitor in one
@@ -131,7 +134,7 @@ class RunMonitor(Node):
         if self.truth_subscribed or not all(sub.get_publisher_count() > 0 for sub in self.awaited):
             return
         self.truth_subscribed = True
-        self.create_subscription(TrueState, "/atlantis/sim/true_state", self.on_true_state, LOSSLESS_QOS)
+        self.create_subscription(TrueState, "sim/true_state", self.on_true_state, LOSSLESS_QOS)
         self.destroy_timer(self.wiring_timer)
 
     def on_clock(self, msg: Clock) -> None:
