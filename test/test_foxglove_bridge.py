@@ -30,8 +30,8 @@ from atlantis_gnc.core import live_view
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.graph import node_graph
 from atlantis_gnc.nodes.foxglove_bridge import LIVE_VIEW_SUBSCRIPTIONS, FoxgloveBridgeNode, live_view_nodes
-from atlantis_gnc.ros import BOAT_NAMESPACE, COMMAND_QOS, SENSOR_STREAM_QOS, boat_topic, ns_to_stamp
-from atlantis_msgs.msg import ControllerState, Heading, RudderAngle, RudderCommand, TrackError
+from atlantis_gnc.ros import BOAT_NAMESPACE, COMMAND_QOS, LATCHED_QOS, SENSOR_STREAM_QOS, boat_topic, ns_to_stamp
+from atlantis_msgs.msg import ControllerState, Heading, Line, Mission, RudderAngle, RudderCommand, TrackError
 
 SUBPROTOCOL = "foxglove.sdk.v1"
 ORIGIN = (36.8, -121.8)
@@ -250,6 +250,39 @@ def test_channels_advertised_and_messages_flow(bridge):
     lines = line_geojson(everything[live_view.LINE_TOPIC][-1][1])  # the track errors made line 1 active
     assert [f["properties"]["line_id"] for f in lines["features"]] == [1, 2]
     assert [f["properties"]["active"] for f in lines["features"]] == [True, False]
+
+
+def test_a_mission_guidance_publishes_is_the_map_s_lines(bridge):
+    """A mission sent by SetMission reaches the map through guidance's latched `mission` topic."""
+    node, probe = bridge
+    lat_a, lon_a, _ = PLANE.to_geodetic(0.0, 100.0)
+    lat_b, lon_b, _ = PLANE.to_geodetic(0.0, 400.0)
+    publisher = probe.node.create_publisher(Mission, "/atlantis/mission", LATCHED_QOS)  # as line_guidance does
+    publisher.publish(Mission(lines=[Line(id=5, start_latitude_deg=lat_a, start_longitude_deg=lon_a,
+                                          end_latitude_deg=lat_b, end_longitude_deg=lon_b)]))
+    deadline = time.monotonic() + 20.0
+    while node.counts["missions"] < 1:
+        assert time.monotonic() < deadline, "the bridge never took the mission"
+        time.sleep(0.01)  # waiting on delivery, a condition; the spinner thread does the work
+
+    def line_5_shown(got) -> bool:
+        return any([f["properties"]["line_id"] for f in line_geojson(p)["features"]] == [5]
+                   for _, p in got[live_view.LINE_TOPIC])
+
+    async def session():
+        ws, _, channels = await handshake(f"ws://127.0.0.1:{node.port}", LIVE_TOPICS)
+        try:
+            await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": 1, "channelId": channels[live_view.LINE_TOPIC]["id"]}]}))
+            return await messages_until(ws, probe, {1: live_view.LINE_TOPIC}, line_5_shown)
+        finally:
+            await ws.close()
+
+    got = asyncio.run(session())
+    lines = next(line_geojson(p) for _, p in got[live_view.LINE_TOPIC]
+                 if [f["properties"]["line_id"] for f in line_geojson(p)["features"]] == [5])
+    (lon0, lat0), (lon1, lat1) = lines["features"][0]["geometry"]["coordinates"]
+    assert (lat0, lon0, lat1, lon1) == pytest.approx((lat_a, lon_a, lat_b, lon_b), abs=1e-9)
 
 
 def test_the_layout_opens_only_advertised_channels(bridge):

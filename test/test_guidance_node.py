@@ -22,8 +22,9 @@ from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.nodes.line_guidance import LineGuidanceNode
-from atlantis_gnc.ros import COMMAND_QOS, SENSOR_STREAM_QOS, ns_to_stamp, stamp_to_ns
+from atlantis_gnc.ros import COMMAND_QOS, LATCHED_QOS, SENSOR_STREAM_QOS, ns_to_stamp, stamp_to_ns
 from atlantis_msgs.msg import Heading, Line, RudderAngle, TrackError, WaterSpeed
+from atlantis_msgs.msg import Mission as MissionMsg
 from atlantis_msgs.srv import SetMission
 
 ORIGIN = (36.8, -121.8)
@@ -401,6 +402,16 @@ def test_a_100000_line_mission_is_refused_by_its_count_while_the_steps_go_on(ros
         g.close()
 
 
+def test_the_mission_of_the_lines_parameter_is_latched_at_start_for_late_joiners(graph):
+    missions: list[MissionMsg] = []
+    graph.probe.create_subscription(MissionMsg, "/atlantis/mission", missions.append, LATCHED_QOS)
+    graph.spin_until(lambda: missions)
+    (line,) = missions[0].lines
+    assert line.id == 1 and (line.start_latitude_deg, line.start_longitude_deg) == pytest.approx(ORIGIN)
+    assert (line.end_latitude_deg, line.end_longitude_deg) == pytest.approx(END[:2])
+    assert stamp_to_ns(missions[0].header.stamp) == 0
+
+
 def test_a_mission_accepted_mid_run_is_swapped_in_at_the_next_step(graph):
     graph.run(400, fix=moving_east, **STEADY)
     graph.spin_until(lambda: len(graph.errors) >= 3)
@@ -414,6 +425,13 @@ def test_a_mission_accepted_mid_run_is_swapped_in_at_the_next_step(graph):
     graph.spin_until(lambda: len(graph.errors) >= 5)
     assert [e.line_id for e in graph.errors[:5]] == [1, 1, 1, 9, 9]
     assert graph.errors[3].cross_track_m == pytest.approx(-1.5, abs=0.01)  # the westbound line has the boat to starboard
+    # the viewers hear the new mission on the latched `mission` topic, stamped with the step that took it
+    missions: list[MissionMsg] = []
+    graph.probe.create_subscription(MissionMsg, "/atlantis/mission", missions.append, LATCHED_QOS)
+    graph.spin_until(lambda: missions)
+    assert [line.id for line in missions[-1].lines] == [9] and not missions[-1].loop
+    assert missions[-1].lines[0].end_longitude_deg == pytest.approx(west[1], abs=1e-12)
+    assert missions[-1].header.stamp == graph.errors[3].header.stamp
 
 
 def test_an_outlier_between_two_paced_fixes_is_counted_and_changes_no_step(graph):

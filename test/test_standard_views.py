@@ -24,7 +24,8 @@ from visualization_msgs.msg import MarkerArray
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.nodes.standard_views import VIEW_QOS, StandardViewsNode
 from atlantis_gnc.ros import LATCHED_QOS, SENSOR_STREAM_QOS, ns_to_stamp, stamp_to_ns
-from atlantis_msgs.msg import Heading, TrackError
+from atlantis_msgs.msg import Heading, Line, TrackError
+from atlantis_msgs.msg import Mission as MissionMsg
 
 ORIGIN = (36.8, -121.8)
 PLANE = LocalTangentPlane(*ORIGIN)
@@ -237,3 +238,24 @@ def test_garbage_in_is_dropped_and_counted_never_published(graph):
     assert odom.twist.twist.linear.x == pytest.approx(2.0)
     assert all(stamp_to_ns(m.header.stamp) != bad for m in graph.got["imu"])
     assert all(math.isfinite(v) for m in graph.got["imu"] for v in (m.orientation.z, m.orientation.w))
+
+
+def test_a_mission_guidance_publishes_replaces_the_lines_and_the_path_follows_it(graph):
+    """A mission sent by SetMission reaches the views through guidance's latched `mission` topic."""
+    for i in range(2):
+        graph.epoch(T0 + i * 100 * MS, 10.0 * i, 1.0, 0.0, 2.0, 0.0)
+    graph.until_answered(lambda: graph.track_error(T0 + 200 * MS, 1), lambda: graph.node.counts["path"] >= 1)
+    lat_a, lon_a, _ = PLANE.to_geodetic(0.0, 100.0)
+    lat_b, lon_b, _ = PLANE.to_geodetic(0.0, 400.0)
+    publisher = graph.probe.create_publisher(MissionMsg, "mission", LATCHED_QOS)  # as line_guidance does
+    new = MissionMsg(lines=[Line(id=5, start_latitude_deg=lat_a, start_longitude_deg=lon_a, end_latitude_deg=lat_b,
+                                 end_longitude_deg=lon_b)])
+    publisher.publish(new)
+    graph.spin_until(lambda: graph.node.counts["missions"] == 1)
+    paths: list[Path] = []
+    graph.probe.create_subscription(Path, "path", paths.append, LATCHED_QOS)
+    graph.until_answered(lambda: graph.track_error(T0 + 400 * MS, 5), lambda: graph.node.counts["path"] >= 2)
+    graph.spin_until(lambda: paths and stamp_to_ns(paths[-1].header.stamp) == T0 + 400 * MS)
+    ends = [(pose.pose.position.x, pose.pose.position.y) for pose in paths[-1].poses]
+    np.testing.assert_allclose(ends, [(0.0, 100.0), (0.0, 400.0)], atol=1e-3)  # the same map frame, the new line
+    graph.spin_until(lambda: any(m.ns == "mission" and len(m.points) == 2 for a in graph.got["markers"] for m in a.markers))

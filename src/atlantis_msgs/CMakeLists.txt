@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Line.msg"
   "msg/TrueState.msg"
   "msg/WingCommand.msg"
+  "msg/Mission.msg"
   "srv/SetMission.srv"
   DEPENDENCIES std_msgs
 )

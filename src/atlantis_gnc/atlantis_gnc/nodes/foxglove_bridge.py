@@ -5,7 +5,8 @@ Topics are relative to the node's namespace (``atlantis`` by default; one bridge
 Subscribes  gps/fix (sensor_msgs/NavSatFix), track_error (atlantis_msgs/TrackError),
             rudder/angle (atlantis_msgs/RudderAngle), rudder/command
             (atlantis_msgs/RudderCommand), controller/state (atlantis_msgs/ControllerState);
-            best effort: a viewer never holds the GNC chain back
+            best effort: a viewer never holds the GNC chain back;
+            mission (atlantis_msgs/Mission, transient local): guidance's mission
 Serves      ws://<host>:<port> (127.0.0.1:8765 by default: this machine only), the
             channels of atlantis_gnc.core.live_view: the boat on a map
             (foxglove.LocationFix), its GPS track and the mission's lines with
@@ -16,8 +17,9 @@ Open it in the Foxglove app: Open connection -> Foxglove WebSocket ->
 ws://localhost:8765, then Layout -> Import from file -> foxglove/atlantis_layout.json.
 
 Each message is logged with the stamp of its source message (sim time in a
-simulation). The mission comes from the same `lines` parameter line_guidance
-gets (guidance does not publish its mission).
+simulation). The mission's lines are the `lines` parameter (line_guidance's)
+until guidance publishes its mission, then each mission it takes (one sent by
+SetMission included).
 """
 
 from __future__ import annotations
@@ -38,8 +40,8 @@ from atlantis_gnc.core import live_view
 from atlantis_gnc.core.views import TrackHistory, mission_lines
 from atlantis_gnc.graph import NodeSpec
 from atlantis_gnc.nodes.standard_views import VIEW_INPUT_QOS
-from atlantis_gnc.ros import ParameterSpec, declare_parameters, in_boat_namespace, run_node, stamp_to_ns
-from atlantis_msgs.msg import ControllerState, RudderAngle, RudderCommand, TrackError
+from atlantis_gnc.ros import LATCHED_QOS, ParameterSpec, declare_parameters, in_boat_namespace, run_node, stamp_to_ns
+from atlantis_msgs.msg import ControllerState, Mission, RudderAngle, RudderCommand, TrackError
 
 __all__ = ["FoxgloveBridgeNode", "main", "PARAMETERS", "live_view_nodes", "LIVE_VIEW_SUBSCRIPTIONS"]
 
@@ -90,7 +92,8 @@ class FoxgloveBridgeNode(Node):
         self.track: TrackHistory | None = None  # scaled at the first fix's latitude
         self.last_map_ns: int | None = None
         self.last_angle_ns: int | None = None
-        self.counts = {"fixes": 0, "track_errors": 0, "rudder_angles": 0, "rudder_commands": 0, "states": 0}
+        self.counts = {"fixes": 0, "track_errors": 0, "rudder_angles": 0, "rudder_commands": 0, "states": 0,
+                       "missions": 0}
 
         self.fox_context = foxglove.Context()
         host, port = str(self.p["host"]), int(self.p["port"])
@@ -112,6 +115,7 @@ class FoxgloveBridgeNode(Node):
         self.create_subscription(RudderAngle, "rudder/angle", self.on_rudder_angle, VIEW_INPUT_QOS)
         self.create_subscription(RudderCommand, "rudder/command", self.on_rudder_command, VIEW_INPUT_QOS)
         self.create_subscription(ControllerState, "controller/state", self.on_controller_state, VIEW_INPUT_QOS)
+        self.create_subscription(Mission, "mission", self.on_mission, LATCHED_QOS)
         self.get_logger().info(f"Foxglove WebSocket server on ws://{host}:{self.port} ({len(self.lines)} mission lines)")
 
     def on_parameters_set(self, params: list[Parameter]) -> None:
@@ -160,6 +164,13 @@ class FoxgloveBridgeNode(Node):
         if self.lines:
             self.line_channel.log(GeoJson(geojson=live_view.lines_geojson(self.lines, self.active_line_id)),
                                   log_time=stamp_ns)
+
+    def on_mission(self, msg: Mission) -> None:
+        self.lines = [(int(line.id), line.start_latitude_deg, line.start_longitude_deg, line.end_latitude_deg,
+                       line.end_longitude_deg) for line in msg.lines]
+        self.active_line_id = 0  # the next track error names the active line of this mission
+        self.counts["missions"] += 1
+        self.publish_map(stamp_to_ns(msg.header.stamp))
 
     # --- plots and state ---------------------------------------------------------
 

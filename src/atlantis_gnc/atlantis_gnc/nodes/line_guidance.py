@@ -7,6 +7,8 @@ Subscribes  gps/fix (sensor_msgs/NavSatFix: paces the step),
 Publishes   track_error (atlantis_msgs/TrackError), stamped with the
             fix's time, one per paced fix (valid or not, with the reason);
             the same fix again gets the same message again
+            mission (atlantis_msgs/Mission, transient local): the mission in
+            force, at start and from the step that takes a new one
 Service     set_mission (atlantis_msgs/SetMission)
 Namespace   the names above are relative: in the boat's namespace, /atlantis by
             default (`-r __ns:=/boat1` moves them; atlantis_gnc.ros.names)
@@ -66,6 +68,7 @@ from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
 from atlantis_gnc.core.pacing import FixPacer
 from atlantis_gnc.core.sample_sync import FixSynchronizer, SensorBuffer, StepInputs
 from atlantis_gnc.ros import (
+    LATCHED_QOS,
     LOSSLESS_QOS,
     SENSOR_STREAM_QOS,
     ParameterSpec,
@@ -75,7 +78,8 @@ from atlantis_gnc.ros import (
     run_node,
     stamp_to_ns,
 )
-from atlantis_msgs.msg import Heading, RudderAngle, TrackError, WaterSpeed
+from atlantis_msgs.msg import Heading, Line, RudderAngle, TrackError, WaterSpeed
+from atlantis_msgs.msg import Mission as MissionMsg
 from atlantis_msgs.srv import SetMission
 
 __all__ = ["LineGuidanceNode", "main", "PARAMETERS"]
@@ -268,6 +272,9 @@ class LineGuidanceNode(Node):
         self.create_subscription(Heading, "heading", self.on_heading, SENSOR_STREAM_QOS)
         self.create_subscription(WaterSpeed, "water_speed", self.on_water_speed, SENSOR_STREAM_QOS)
         self.publisher = self.create_publisher(TrackError, "track_error", LOSSLESS_QOS)
+        self.mission_pub = self.create_publisher(MissionMsg, "mission", LATCHED_QOS)
+        if self.mission is not None:
+            self.publish_mission(self.mission, 0)
         self.missions = _MissionService(self, max_lines=p["max_lines"], max_line_length_m=p["max_line_length_m"])
 
     def apply_parameters(self, p: dict[str, Any], changed: frozenset[str]) -> None:
@@ -403,6 +410,15 @@ class LineGuidanceNode(Node):
 
     # --- one GNC step ------------------------------------------------------
 
+    def publish_mission(self, mission: Mission, stamp_ns: int) -> None:
+        """The mission in force, for the viewers (latched: a late joiner gets it)."""
+        msg = MissionMsg(loop=mission.loop, lines=[
+            Line(id=line.line_id, start_latitude_deg=line.start_latitude_deg, start_longitude_deg=line.start_longitude_deg,
+                 end_latitude_deg=line.end_latitude_deg, end_longitude_deg=line.end_longitude_deg)
+            for line in mission.lines])
+        msg.header.stamp = ns_to_stamp(stamp_ns)
+        self.mission_pub.publish(msg)
+
     def step(self, inputs: StepInputs) -> None:
         result = self.compute(inputs)
         self.last_published = self.to_msg(result, inputs)
@@ -413,6 +429,7 @@ class LineGuidanceNode(Node):
         taken = self.missions.take()
         if taken is not None:
             self.mission = taken
+            self.publish_mission(taken, inputs.stamp_ns)
         heading = inputs.values[_HEADING]
         yaw_rate = heading[1] if heading is not None else 0.0
         if self.mission is None:

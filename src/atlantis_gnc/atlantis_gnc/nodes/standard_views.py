@@ -5,7 +5,8 @@ Topics are relative to the node's namespace (``atlantis`` by default; ``-r __ns:
 Subscribes  heading (atlantis_msgs/Heading), gps/fix (sensor_msgs/NavSatFix),
             gps/velocity (geometry_msgs/TwistStamped, ENU), track_error
             (atlantis_msgs/TrackError: the active line's id); best effort: a viewer
-            never holds the GNC chain back
+            never holds the GNC chain back; mission (atlantis_msgs/Mission,
+            transient local): guidance's mission
 Publishes   imu (sensor_msgs/Imu, frame base_link): orientation from the ENU yaw,
             angular velocity z the yaw rate, covariances from the heading
             sensor's spec, linear acceleration unknown (covariance[0] = -1);
@@ -21,11 +22,13 @@ Publishes   imu (sensor_msgs/Imu, frame base_link): orientation from the ENU yaw
 Every message carries the stamp of the source message it came from.
 
 The map frame (REP-105) is the tangent plane at the mission's first line
-start, as guidance's frame for that line. line_guidance does not publish its
-mission, so this node gets the same `lines` parameter guidance gets (ids 1,
-2, ... in order, as guidance numbers them); a mission sent later by
-SetMission is not seen here (`origin` then pins the map, or the first good fix
-does). The numbers come from atlantis_gnc.core.views; this node only copies them.
+start, as guidance's frame for that line: the `lines` parameter's (ids 1, 2,
+... in order, as guidance numbers them), else the first mission guidance
+publishes, else `origin` or the first good fix; once set it stays (a new
+mission moves the lines, not the map). The lines are the parameter's until
+guidance publishes its mission, then each mission it takes (one sent by
+SetMission included). The numbers come from atlantis_gnc.core.views; this
+node only copies them.
 """
 
 from __future__ import annotations
@@ -64,7 +67,7 @@ from atlantis_gnc.ros import (
     run_node,
     stamp_to_ns,
 )
-from atlantis_msgs.msg import Heading, TrackError
+from atlantis_msgs.msg import Heading, Mission, TrackError
 
 __all__ = ["StandardViewsNode", "main", "PARAMETERS", "VIEW_QOS", "VIEW_INPUT_QOS"]
 
@@ -135,7 +138,7 @@ class StandardViewsNode(Node):
         self.active_line_id = 0
         self.unknown_line_ids: set[int] = set()
         self.counts = {"imu": 0, "odom": 0, "path": 0, "markers": 0, "fix_without_heading": 0,
-                       "fix_without_velocity": 0, "bad_input": 0}
+                       "fix_without_velocity": 0, "bad_input": 0, "missions": 0}
 
         self.imu_pub = self.create_publisher(Imu, "imu", VIEW_QOS)
         self.odom_pub = self.create_publisher(Odometry, "odom", VIEW_QOS)
@@ -145,6 +148,7 @@ class StandardViewsNode(Node):
         self.create_subscription(NavSatFix, "gps/fix", self.on_fix, VIEW_INPUT_QOS)
         self.create_subscription(TwistStamped, "gps/velocity", self.on_velocity, VIEW_INPUT_QOS)
         self.create_subscription(TrackError, "track_error", self.on_track_error, VIEW_INPUT_QOS)
+        self.create_subscription(Mission, "mission", self.on_mission, LATCHED_QOS)
         where = f"origin {self.frame.origin_deg}" if self.frame else "origin at the first good fix"
         self.get_logger().info(f"map frame '{self.map_frame}': {where}; {len(self.lines)} mission lines")
 
@@ -272,6 +276,26 @@ class StandardViewsNode(Node):
             self.last_markers_ns = stamp_ns
             self.publish_markers()
 
+    # --- mission -----------------------------------------------------------------
+
+    def on_mission(self, msg: Mission) -> None:
+        try:
+            lines = {int(m.id): GeoLine(int(m.id), m.start_latitude_deg, m.start_longitude_deg, m.end_latitude_deg,
+                                        m.end_longitude_deg) for m in msg.lines}
+        except GeometryError as exc:  # guidance checked it; a foreign publisher might not have
+            self.counts["bad_input"] += 1
+            self.get_logger().warning(f"mission ignored: {exc}")
+            return
+        self.lines = lines
+        if self.frame is None and msg.lines:
+            first = msg.lines[0]
+            self.frame = MapFrame(first.start_latitude_deg, first.start_longitude_deg)
+            self.get_logger().info(f"map frame '{self.map_frame}': origin {self.frame.origin_deg} (the mission's first line)")
+        self.active_line_id = 0  # the next track error publishes the path of this mission's active line
+        self.unknown_line_ids.clear()
+        self.counts["missions"] += 1
+        self.publish_markers()
+
     # --- track error -> path ---------------------------------------------------
 
     def on_track_error(self, msg: TrackError) -> None:
@@ -283,7 +307,7 @@ class StandardViewsNode(Node):
             if line_id not in self.unknown_line_ids:
                 self.unknown_line_ids.add(line_id)
                 self.get_logger().warning(
-                    f"line {line_id} is not in the `lines` parameter (a mission sent by SetMission?): no path for it")
+                    f"line {line_id} is in no mission this node has (the `lines` parameter or guidance's mission): no path for it")
             return
         self.active_line_id = line_id
         path = Path()
