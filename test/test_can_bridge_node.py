@@ -97,7 +97,7 @@ class Bridge:
             self.send("RudderAngle", angle_rad=angle_rad)
         self.spin_until(lambda: self.node.bus_time_ns == time_ms * 1_000_000
                         and self.node.get_clock().now().nanoseconds >= time_ms * 1_000_000
-                        and (angle_rad is None or (self.node.rudder_angle or (None, -1.0))[1] == time_ms / 1000))
+                        and (angle_rad is None or (self.node.rudder_angles.latest() or (-1.0, None))[0] == time_ms / 1000))
         for _ in range(3):
             self.executor.spin_once(timeout_sec=0.0)
 
@@ -435,7 +435,7 @@ def test_a_commanded_mode_safe_is_forwarded_with_its_own_stamp_at_the_centring_r
     assert values["failsafe"] == "commanded_safe" and "commanded by the GNC" in values["failsafe_reason"]
 
 
-def test_wing_frames_go_every_second_and_at_once_on_change_and_bad_wing_commands_are_refused(ros_context):
+def test_wing_frames_go_every_second_and_with_the_next_command_on_change_and_bad_wing_commands_are_refused(ros_context):
     b = Bridge(ros_context, use_sim_time=True, command_loss_feather_s=3.0)
     try:
         receiver = WingCommandReceiver(CODEC)
@@ -472,8 +472,8 @@ def test_wing_frames_go_every_second_and_at_once_on_change_and_bad_wing_commands
         run_until(change_ms + 2_500)
         after = [(s, m) for s, m in seen if s > change_ms]
         first = next(k for k, (_, m) in enumerate(after) if m is WingMode.FEATHER)
-        assert after[first][0] <= change_ms + 20  # at once, not at the next cycle
-        assert [m for _, m in after[first:]] == [WingMode.FEATHER] * 3  # then each second from the change
+        assert after[first][0] == change_ms + 200  # with the next step's command (core.wing_cycle), not at the next cycle
+        assert [m for _, m in after[first:]] == [WingMode.FEATHER] * 3  # then each second
         _, values = b.status("wing command")
         assert values["mode"] == "FEATHER" and int(values["rejected_stale"]) == 1 and values["failsafe"] == "none"
         b.wing(WingCommand.MODE_TRIM, stamp_ns=t * 1_000_000)
@@ -573,14 +573,20 @@ def test_send_exceptions_are_counted_and_never_close_the_receive_side(ros_contex
         capfd.readouterr()
         plan.arm("send", "error", count=3)
         plan.arm("send", "full", after=3, count=5)
-        for k in range(8):
+        k = 0
+        while sum(plan.injected.values()) < 8:  # the faults hit whatever frames go: commands, the wing's, safe ones
             b.command(0.01 * k)
             b.send("Heading", yaw_rad=yaw_of(k), yaw_rate_rad_s=0.0)
             b.spin_until(lambda k=k: len(b.headings) == k + 1 and plan.calls["send"] >= k + 1)
+            k += 1
         b.command(0.3)
-        frames = [f for f in b.bus_frames("RudderCommand", 0.3) if f["mode"] == RudderCommand.MODE_CONTROL]
-        assert [round(f["rudder_rate_rad_s"], 4) for f in frames] == [0.3]
-        assert [sequence_of(h.yaw_rad) for h in b.headings] == list(range(8))
+        rates: list[float] = []
+        deadline = time.monotonic() + 30.0
+        while 0.3 not in rates:  # the first command after the faults goes out
+            assert time.monotonic() < deadline, rates
+            rates += [round(f["rudder_rate_rad_s"], 4) for f in b.bus_frames("RudderCommand", 0.1)
+                      if f["mode"] == RudderCommand.MODE_CONTROL]
+        assert [sequence_of(h.yaw_rad) for h in b.headings] == list(range(k))  # the receive side never stopped
         lines = capfd.readouterr().err.splitlines()
         assert len([x for x in lines if "failed (RuntimeError)" in x]) == 1
         assert len([x for x in lines if "failed (tx_queue_full)" in x]) == 1

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from atlantis_can_bridge.core.centring import CentringLaw, centring_rate_rad_s
+from atlantis_can_bridge.core.centring import AngleHistory, CentringLaw, centring_rate_rad_s
 
 LAW = CentringLaw(time_constant_s=1.0, rate_max_rad_s=0.1745, deadband_rad=0.0087, angle_max_age_s=0.1)
 
@@ -55,3 +55,14 @@ def test_bad_parameters_are_refused(field, value, match):
     values = {"time_constant_s": 1.0, "rate_max_rad_s": 0.1, "deadband_rad": 0.0, "angle_max_age_s": 0.1, field: value}
     with pytest.raises(ValueError, match=match):
         CentringLaw(**values)
+
+
+def test_the_angle_at_a_commands_stamp_is_the_one_measured_then_not_the_latest_received():
+    history = AngleHistory(size=4)
+    assert history.latest() is None and history.at(1.0) is None
+    for k in range(6):
+        history.add(1.0 + 0.01 * k, 0.1 * k)
+    assert history.latest() == (1.05, pytest.approx(0.5))
+    assert history.at(1.03) == (1.03, pytest.approx(0.3))  # the fix's own step, whatever came after it
+    assert history.at(1.035) == (1.03, pytest.approx(0.3))
+    assert history.at(1.015) is None  # older than the history keeps: no angle, so rate 0 (never a guess)

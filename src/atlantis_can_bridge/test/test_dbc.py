@@ -137,3 +137,25 @@ def test_fuzz_random_frames_only_raise_bridge_errors(codec):
             low, high = codec.signal_range(frame.name, signal)
             assert math.isfinite(value) and low <= value <= high
     assert outcomes["decoded"] > 100 and outcomes["rejected"] > 1000
+
+
+def test_a_repeated_frame_is_decoded_once_and_its_signals_are_read_only(codec):
+    frame_id, data = codec.encode("RudderAngle", {"angle_rad": 0.05})
+    first = codec.decode(frame_id, bytearray(data))  # python-can hands the data over as a bytearray
+    again = codec.decode(frame_id, data)
+    assert again is first and again.signals["angle_rad"] == pytest.approx(0.05)
+    with pytest.raises(TypeError):
+        first.signals["angle_rad"] = 0.0  # type: ignore[index]  # shared by every caller: nobody may change it
+    other = codec.decode(*codec.encode("RudderAngle", {"angle_rad": -0.05}))
+    assert other is not first and other.signals["angle_rad"] == pytest.approx(-0.05)
+    assert codec.decode(frame_id, data).signals == first.signals  # the latest data per id is what is kept
+
+
+def test_a_bad_frame_after_a_good_one_with_the_same_id_is_still_refused(codec):
+    frame_id, data = codec.encode("RudderAngle", {"angle_rad": 0.1})
+    assert codec.decode(frame_id, data).name == "RudderAngle"
+    with pytest.raises(SignalRangeError, match="RudderAngle.angle_rad = 0.7"):
+        codec.decode(frame_id, (7000).to_bytes(2, "little", signed=True))
+    with pytest.raises(FrameLengthError):
+        codec.decode(frame_id, data + b"\x00")
+    assert codec.decode(frame_id, data).signals["angle_rad"] == pytest.approx(0.1)  # and the good one decodes again

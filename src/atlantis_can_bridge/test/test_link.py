@@ -157,3 +157,20 @@ def test_no_core_module_imports_rclpy():
             + "; print('rclpy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_a_healthy_turn_says_nothing_and_a_frame_clears_only_what_is_there():
+    b = link()
+    for now_s in (5.0, 50.0):
+        verdict = b.tick(now_s)
+        assert verdict.action is LinkAction.CONTINUE and verdict.log is None
+    assert not b.frame_clears
+    b.receive_error(1.0, RuntimeError("hiccup"))
+    assert b.frame_clears
+    b.frame(1.1)
+    assert not b.frame_clears and b.consecutive_receive_errors == 0
+    b.error_frame(2.0, bus_off=True, restarted=False)
+    assert b.frame_clears and b.bus_off_for_s(2.5) == pytest.approx(0.5)
+    assert b.tick(3.0).action is LinkAction.REOPEN  # the fast path does not hide a bus-off that persists
+    b.frame(3.1)
+    assert not b.frame_clears and b.counts["bus_off_cleared"] == 1

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from atlantis_can_bridge.core.wing_cycle import WingCycle
+from atlantis_can_bridge.core.wing_cycle import WingChange, WingCycle
 
 MS = 1_000_000
 
@@ -44,3 +44,27 @@ def test_a_repeated_or_older_stamp_is_never_due_twice_and_a_gap_gives_one_frame(
 def test_a_period_that_is_not_positive_and_finite_is_refused(period_s):
     with pytest.raises(ValueError, match="period_s must be positive and finite; found"):
         WingCycle(period_s)
+
+
+def test_a_commanded_change_goes_with_the_first_command_stamped_after_it():
+    """Step k's WingCommand may reach the bridge before or after k's rudder command: it goes with k+1's either way."""
+    for order in (("wing", "rudder"), ("rudder", "wing")):
+        change, sent_with = WingChange(), []
+        for k in range(3):
+            stamp = (50_000 + 200 * k) * MS
+            for what in order:
+                if what == "wing" and k == 0:
+                    change.commanded(stamp)
+                elif what == "rudder" and change.due_with_command(stamp):
+                    sent_with.append(k)
+                    change.sent()
+        assert sent_with == [1], order
+
+
+def test_a_second_change_before_the_first_went_keeps_the_first_stamp_and_sent_clears_it():
+    change = WingChange()
+    change.commanded(10 * MS)
+    change.commanded(20 * MS)
+    assert not change.due_with_command(10 * MS) and change.due_with_command(11 * MS)
+    change.sent()
+    assert not change.due_with_command(10**12)

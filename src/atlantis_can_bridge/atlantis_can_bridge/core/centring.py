@@ -9,14 +9,21 @@ which, held for one command cycle T < tau, moves the rudder a fraction
 T / tau of the way to centre without overshoot. A measured angle older than
 its age limit is not used: the rate is then 0 (the rudder stays where it is),
 never a rate computed from an angle the rudder may have left.
+
+For a MODE_SAFE command from the GNC the angle is the one measured at the
+command's own stamp (the fix it answers: :class:`AngleHistory`), not the
+latest received: which frames the bridge had read when the command came
+depends on the load, and in a lockstep simulation that made the rudder's path
+after a mission's end differ from run to run.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
-__all__ = ["centring_rate_rad_s", "CentringLaw", "CentringRate"]
+__all__ = ["centring_rate_rad_s", "CentringLaw", "CentringRate", "AngleHistory"]
 
 
 def centring_rate_rad_s(angle_rad: float, *, time_constant_s: float, rate_max_rad_s: float,
@@ -78,3 +85,28 @@ class CentringLaw:
         if abs(angle_rad) <= self.deadband_rad:
             return CentringRate(0.0, angle_rad, f"rudder at {angle_rad:+.4f} rad, within the deadband: rate 0")
         return CentringRate(rate, angle_rad, f"centring from {angle_rad:+.4f} rad at {rate:+.4f} rad/s")
+
+
+class AngleHistory:
+    """The last `size` measured rudder angles (stamp s, angle rad), in arrival order (stamps non-decreasing).
+
+    One thread appends (the bridge's receiver), another reads: a read takes a snapshot of the deque.
+    """
+
+    def __init__(self, size: int = 64) -> None:
+        self._samples: deque[tuple[float, float]] = deque(maxlen=size)
+
+    def add(self, stamp_s: float, angle_rad: float) -> None:
+        self._samples.append((stamp_s, angle_rad))
+
+    def latest(self) -> tuple[float, float] | None:
+        """(stamp s, angle rad) of the newest sample, or None."""
+        samples = tuple(self._samples)
+        return samples[-1] if samples else None
+
+    def at(self, stamp_s: float) -> tuple[float, float] | None:
+        """(stamp s, angle rad) of the newest sample stamped at or before `stamp_s`, or None (none that old kept)."""
+        for sample in reversed(tuple(self._samples)):
+            if sample[0] <= stamp_s:
+                return sample
+        return None

@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from types import MappingProxyType
 from typing import cast
 
 import cantools
@@ -32,7 +33,7 @@ def default_dbc_path() -> Path:
 
 @dataclass(frozen=True)
 class DecodedFrame:
-    """One decoded frame: message name, sending module, signals in physical units."""
+    """One decoded frame: message name, sending module, signals in physical units (read-only)."""
 
     name: str
     frame_id: int
@@ -52,13 +53,17 @@ class CanCodec:
         if not isinstance(db, cantools.database.can.Database):
             raise DatabaseError(f"{self.path}: expected a CAN database; found {type(db).__name__}")
         self.db = db
-        self._by_id = {m.frame_id: m for m in self.db.messages}
         self._by_name = {m.name: m for m in self.db.messages}
         self._ranges = {
             (m.name, s.name): (-math.inf if s.minimum is None else float(s.minimum),
                                math.inf if s.maximum is None else float(s.maximum))
             for m in self.db.messages for s in m.signals
         }
+        # Per frame id, what decode() checks (length, each signal's range), worked out once; and the last frame
+        # decoded with its data: a frame that repeats (the same BusTime checked twice, a still rudder) is not
+        # decoded again. The frame is frozen and its signals read-only, so handing it out twice is safe.
+        self._decoding = {m.frame_id: _Decoding(m) for m in self.db.messages}
+        self._last: dict[int, tuple[bytes, DecodedFrame]] = {}
 
     @property
     def message_names(self) -> tuple[str, ...]:
@@ -115,22 +120,41 @@ class CanCodec:
         ------
         UnknownFrameError, FrameLengthError, SignalRangeError
         """
-        message = self._by_id.get(frame_id)
-        if message is None:
+        data = bytes(data)
+        last = self._last.get(frame_id)
+        if last is not None and last[0] == data:
+            return last[1]
+        decoding = self._decoding.get(frame_id)
+        if decoding is None:
             raise UnknownFrameError(f"frame id 0x{frame_id:03X} is not in {self.path.name}")
-        if len(data) != message.length:
+        message = decoding.message
+        if len(data) != decoding.length:
             raise FrameLengthError(f"{message.name} (0x{frame_id:03X}) must have {message.length} data bytes; found {len(data)}")
-        decoded = message.decode(bytes(data), decode_choices=False, scaling=True)
+        decoded = message.decode(data, decode_choices=False, scaling=True)
         signals: dict[str, float] = {k: float(v) for k, v in cast(Mapping[str, float], decoded).items()}
-        for signal in message.signals:
-            value = signals[signal.name]
-            low, high = signal.minimum, signal.maximum
+        for name, low, high, unit in decoding.checks:
+            value = signals[name]
             if (low is not None and value < low) or (high is not None and value > high):
-                raise SignalRangeError(f"{message.name}.{signal.name} = {value:g} is outside [{low}, {high}] {signal.unit or ''}")
-        return DecodedFrame(message.name, int(frame_id), message.senders[0] if message.senders else "", signals)
+                raise SignalRangeError(f"{message.name}.{name} = {value:g} is outside [{low}, {high}] {unit}")
+        frame = DecodedFrame(message.name, int(frame_id), decoding.sender, MappingProxyType(signals))
+        self._last[frame_id] = (data, frame)
+        return frame
 
     def _message(self, name: str) -> cantools.database.Message:
         try:
             return self._by_name[name]
         except KeyError as exc:
             raise UnknownFrameError(f"message {name!r} is not in {self.path.name}") from exc
+
+
+class _Decoding:
+    """What decoding one DBC message checks: its length and the signals that have a range."""
+
+    __slots__ = ("message", "length", "sender", "checks")
+
+    def __init__(self, message: cantools.database.Message) -> None:
+        self.message = message
+        self.length = message.length
+        self.sender = message.senders[0] if message.senders else ""
+        self.checks = tuple((s.name, s.minimum, s.maximum, s.unit or "") for s in message.signals
+                            if s.minimum is not None or s.maximum is not None)

@@ -61,6 +61,9 @@ class LinkVerdict:
     log: str | None = None
 
 
+_GO_ON = LinkVerdict(LinkAction.CONTINUE, None)
+
+
 @dataclass(frozen=True)
 class LinkConfig:
     """Back-off and reopen thresholds: seconds, and a count."""
@@ -159,6 +162,12 @@ class BusLink:
 
     # --- traffic -------------------------------------------------------------
 
+    @property
+    def frame_clears(self) -> bool:
+        """True when a received frame would change the state (:meth:`frame`): receive errors in a row to end, or a
+        bus-off to clear. Only the receiving thread raises either, so it may ask without a lock and skip the call."""
+        return bool(self.consecutive_receive_errors) or self.bus_off_since_s is not None
+
     def frame(self, now_s: float) -> None:
         """A frame (not an error frame) was received: the controller is on the bus."""
         self.consecutive_receive_errors = 0
@@ -212,6 +221,8 @@ class BusLink:
     def tick(self, now_s: float) -> LinkVerdict:
         """Called at every receive-loop turn: a bus-off that persists reopens; a bus healthy for
         `healthy_reset_s` since its last error resets the back-off (and says so, once)."""
+        if self.bus_off_since_s is None and not self.step:
+            return _GO_ON  # the healthy bus of every turn: nothing to check
         if (self.state is LinkState.ACTIVE and self.bus_off_since_s is not None
                 and now_s - self.bus_off_since_s >= self.config.bus_off_reopen_s):
             return LinkVerdict(LinkAction.REOPEN, None)

@@ -15,6 +15,15 @@ timeout, and the wing feathered for a while in one run and not in the next.
 When commands stop (the bridge's command-loss deadline), the bridge's timer
 sends the cycle instead, as the wing's contract still asks for a frame at
 least every 3 s (the bridge feathers it after `command_loss_feather_s`).
+
+A change of mode the GNC commands (:class:`WingChange`) goes the same way: the
+controller publishes step k's WingCommand beside its rudder command, and the
+bridge may take either first; sent at once, the frame reached the plant before
+or after it left step k's boundary, as the load had it. It goes instead just
+before the first rudder command stamped after the WingCommand (step k+1's),
+so in lockstep it acts at step k+2's boundary on any machine: one GNC period
+later than at once, on the boat too. Changes the bridge makes itself (command
+loss, shutdown) go at once.
 """
 
 from __future__ import annotations
@@ -22,7 +31,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["WingCycle"]
+__all__ = ["WingCycle", "WingChange"]
 
 
 @dataclass
@@ -48,3 +57,25 @@ class WingCycle:
             return False
         self.next_due_ns = (stamp_ns // self._period_ns + 1) * self._period_ns
         return True
+
+
+@dataclass
+class WingChange:
+    """A mode change the GNC commanded, waiting for the rudder command it goes with. Stamps in ns."""
+
+    commanded_ns: int | None = None
+    """The stamp of the WingCommand that changed the mode; None: nothing waits."""
+
+    def commanded(self, stamp_ns: int) -> None:
+        """The GNC changed the wing's mode at `stamp_ns` (a second change before it went keeps the first stamp)."""
+        if self.commanded_ns is None:
+            self.commanded_ns = stamp_ns
+
+    def due_with_command(self, stamp_ns: int) -> bool:
+        """A valid rudder command stamped `stamp_ns` goes out now: True when the change goes just before it (the first
+        command stamped after the change's)."""
+        return self.commanded_ns is not None and stamp_ns > self.commanded_ns
+
+    def sent(self) -> None:
+        """The wing's frame with the current mode went out (with a command, on the timer or at command loss)."""
+        self.commanded_ns = None

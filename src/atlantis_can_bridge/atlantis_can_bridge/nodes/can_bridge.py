@@ -25,10 +25,12 @@ Subscribes  rudder/command: checked, clamped and sent as the DBC's
             command cycle, each at the centring rate of the latest measured
             angle, and after `command_loss_feather_s` feathers the wing.
             wing/command (WingCommand): checked and sent as the DBC's
-            WingCommand frame at once on change and every cycle (1 s): while
-            valid rudder commands flow, just before the first command whose
-            stamp reaches each second (`core.wing_cycle`: in lockstep the same
-            whatever /clock's lag), else on a timer; TRIM until told otherwise.
+            WingCommand frame on change and every cycle (1 s): while valid
+            rudder commands flow, a change just before the first command
+            stamped after it (one GNC period later) and the cycle just before
+            the first command whose stamp reaches each second
+            (`core.wing_cycle`: in lockstep the same whatever the load), else
+            at once and on a timer; TRIM until told otherwise.
 Namespace   the names above but /clock and /diagnostics (global, as ROS has them)
             are relative: in the boat's namespace, /atlantis by default
             (`-r __ns:=/boat1` moves them; atlantis_gnc.ros.names)
@@ -61,7 +63,7 @@ from rclpy.time import Time
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 from atlantis_can_bridge.core.bus import BusConfig, enlarge_receive_buffer, is_bus_off, is_restarted
-from atlantis_can_bridge.core.centring import CentringLaw, CentringRate
+from atlantis_can_bridge.core.centring import AngleHistory, CentringLaw, CentringRate
 from atlantis_can_bridge.core.command_gate import CommandMode, GateDecision, RudderCommandGate
 from atlantis_can_bridge.core.dbc import CanCodec, DecodedFrame
 from atlantis_can_bridge.core.errors import FrameLengthError, SignalRangeError, UnknownFrameError
@@ -69,7 +71,7 @@ from atlantis_can_bridge.core.fault_injection import FaultInjectingBus, FaultPla
 from atlantis_can_bridge.core.link import BusLink, LinkAction, LinkConfig, LinkState
 from atlantis_can_bridge.core.monitor import STALE_CYCLES, BusMonitor, Level, ModuleMonitor
 from atlantis_can_bridge.core.rudder_frame import RUDDER_COMMAND, frame_checksum, rudder_command_frame
-from atlantis_can_bridge.core.wing_cycle import WingCycle
+from atlantis_can_bridge.core.wing_cycle import WingChange, WingCycle
 from atlantis_can_bridge.core.wing_frame import WING_COMMAND, WingMode, wing_command_frame
 from atlantis_can_bridge.core.wing_gate import WingCommandGate
 from atlantis_gnc.ros import (
@@ -204,11 +206,12 @@ class CanBridgeNode(Node):
         low, high = self.codec.signal_range(RUDDER_COMMAND, "rudder_rate_rad_s")
         self.gate = RudderCommandGate(min(-low, high), p["command_timeout_s"], p["command_max_age_s"])
         self.centring = self.centring_law(p)
-        self.rudder_angle: tuple[float, float] | None = None  # (angle rad, its stamp s on the bridge's clock)
+        self.rudder_angles = AngleHistory()  # (stamp s on the bridge's clock, angle rad) of the latest frames
         self.command_loss = False  # the bridge sends MODE_SAFE on its own
         self.command_loss_since_s = -math.inf
         self.wing_gate = WingCommandGate(p["command_max_age_s"])
         self.wing_cycle = WingCycle(self.codec.cycle_time_s(WING_COMMAND))
+        self.wing_change = WingChange()
         self.wing_sent_mode: WingMode | None = None
         self.lock = threading.Lock()  # the bus handle
         self.link_lock = threading.Lock()  # the link state machine (a leaf lock: nothing is taken while it is held)
@@ -298,6 +301,9 @@ class CanBridgeNode(Node):
 
     def ensure_bus(self) -> Any:
         """The open bus, opening it when the link's back-off allows; None while it is closed."""
+        bus = self.bus  # every receive turn and send: the open bus needs no lock (a closing one fails and is counted)
+        if bus is not None:
+            return bus
         with self.lock:
             if self.bus is not None:
                 return self.bus
@@ -352,9 +358,11 @@ class CanBridgeNode(Node):
                 self.stopping.wait(timeout)
                 continue
             with self.link_lock:
-                verdict = self.link.tick(time.monotonic())
-                bus_off_s = self.link.bus_off_for_s(time.monotonic())
+                now = time.monotonic()
+                verdict = self.link.tick(now)
             if verdict.action is LinkAction.REOPEN:
+                with self.link_lock:
+                    bus_off_s = self.link.bus_off_for_s(now)
                 self.bus_lost(f"bus-off reported and not cleared for {bus_off_s:.2f} s")
                 continue
             if verdict.log:
@@ -408,8 +416,9 @@ class CanBridgeNode(Node):
             with self.stats_lock:
                 self.bus_monitor.frames += 1
             return
-        with self.link_lock:
-            self.link.frame(time.monotonic())
+        if self.link.frame_clears:  # only this thread raises what a frame clears: no lock per healthy frame
+            with self.link_lock:
+                self.link.frame(time.monotonic())
         stamp: Time | None
         if self.bus_time_stamps:  # the bus time of the last BusTime frame; None before the first
             if msg.arbitration_id == self.bus_time_id and not msg.is_extended_id and not msg.is_remote_frame:
@@ -511,7 +520,7 @@ class CanBridgeNode(Node):
 
         def publish(frame: DecodedFrame, stamp: Time) -> None:
             if record:
-                self.rudder_angle = (frame.signals["angle_rad"], stamp.nanoseconds / 1e9)
+                self.rudder_angles.add(stamp.nanoseconds / 1e9, frame.signals["angle_rad"])
             msg = spec.msg_type(**{field: frame.signals[signal] for field, signal in spec.fields.items()})
             msg.header.stamp, msg.header.frame_id = stamp.to_msg(), spec.frame_id
             publisher.publish(msg)
@@ -535,12 +544,13 @@ class CanBridgeNode(Node):
         self.centring = self.centring_law(p)
         self.get_logger().info("parameters set: " + ", ".join(f"{name} = {p[name]!r}" for name in sorted(changed)))
 
-    def centring_rate(self) -> CentringRate:
-        """The centring law on the latest measured rudder angle (rate 0 when it is stale or missing)."""
-        sample = self.rudder_angle
+    def centring_rate(self, at_stamp_s: float | None = None) -> CentringRate:
+        """The centring rate from the angle measured at `at_stamp_s` (a GNC command's stamp: core.centring), else
+        the latest; its age is judged now either way."""
+        sample = self.rudder_angles.latest() if at_stamp_s is None else self.rudder_angles.at(at_stamp_s)
         if sample is None:
             return self.centring.rate(None, math.inf)
-        angle_rad, stamp_s = sample
+        stamp_s, angle_rad = sample
         return self.centring.rate(angle_rad, self.now_s() - stamp_s)
 
     def on_command(self, msg: RudderCommand) -> None:
@@ -549,7 +559,7 @@ class CanBridgeNode(Node):
             return
         now_s = self.now_s()
         stamp_ns = stamp_to_ns(msg.header.stamp)
-        centring = self.centring_rate() if msg.mode == CommandMode.SAFE else None
+        centring = self.centring_rate(stamp_ns / 1e9) if msg.mode == CommandMode.SAFE else None
         was_safe = self.gate.last is not None and self.gate.last.mode is CommandMode.SAFE and not self.gate.last.own
         decision = self.gate.command(msg.rudder_rate_rad_s, msg.mode, stamp_ns / 1e9, now_s, centring)
         if decision is None:
@@ -571,8 +581,9 @@ class CanBridgeNode(Node):
                 self.send_wing_if_changed()
         if decision.mode is CommandMode.SAFE and not was_safe:
             self.get_logger().info(f"SAFE commanded by the GNC: {decision.reason}")
-        if self.wing_cycle.due_with_command(stamp_ns):
-            self.send_wing()  # the wing's cycle, paced by the stamps (core.wing_cycle): before the command it goes with
+        change_due = self.wing_change.due_with_command(stamp_ns)
+        if self.wing_cycle.due_with_command(stamp_ns) or change_due:
+            self.send_wing()  # a change or the cycle, paced by the stamps (core.wing_cycle): before the command it goes with
         self.send_command(decision, stamp_ns)  # a received command keeps its own stamp: lockstep pairs it with its fix
 
     def on_command_deadline(self) -> None:
@@ -632,12 +643,19 @@ class CanBridgeNode(Node):
         if not self.clock_started():
             self.wing_gate.rejected["clock_not_started"] += 1
             return
-        mode = self.wing_gate.command(msg.mode, stamp_to_ns(msg.header.stamp) / 1e9, self.now_s(), msg.reason)
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        mode = self.wing_gate.command(msg.mode, stamp_ns / 1e9, self.now_s(), msg.reason)
         if mode is None:
             self.get_logger().warning(f"wing command refused (mode {msg.mode}): {dict(self.wing_gate.rejected)}",
                                       throttle_duration_sec=1.0)
             return
-        self.send_wing_if_changed()
+        if self.wing_gate.mode is self.wing_sent_mode:
+            self.wing_change.sent()  # changed back before it went: nothing to send
+        elif math.isfinite(self.gate.last_valid_s) and not self.command_loss:
+            self.get_logger().info(f"wing: {self.wing_gate.mode.name} ({self.wing_gate.reason}), with the next command")
+            self.wing_change.commanded(stamp_ns)  # goes with the next step's rudder command (core.wing_cycle)
+        else:
+            self.send_wing_if_changed()  # no commands to go with
 
     def send_wing_if_changed(self) -> None:
         if self.wing_gate.mode is not self.wing_sent_mode:
@@ -655,6 +673,7 @@ class CanBridgeNode(Node):
         if self.send_counted(WING_COMMAND, lambda counter: wing_command_frame(self.codec, mode=int(mode), counter=counter),
                              checksum_byte=3):
             self.wing_sent_mode = mode
+            self.wing_change.sent()
 
     # --- sending -----------------------------------------------------------
 

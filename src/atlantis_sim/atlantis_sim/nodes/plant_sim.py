@@ -40,11 +40,11 @@ GNC step boundary (fix time + command_latency_s, where the plant waits for the
 step's command): at the boundary of the first step whose fix the plant sends
 after the frame came. The bridge sends the 1 s cycle frame just before a step
 k's rudder command (atlantis_can_bridge.core.wing_cycle): it acts at step k+1's
-boundary, the same on an idle and a busy machine. A frame sent at once on a
-change of mode goes with or around k's command, in either order: it acts at
-k+1's boundary unless it reaches the plant only after the plant has integrated
-on to step k+1's fix (then one step later). The 3 s
-contract counts from those boundaries. Free-running: at its arrival.
+boundary, the same on an idle and a busy machine. A change of mode the GNC
+commands at step k goes just before step k+1's command, so it acts at k+2's
+boundary. Only the bridge's own changes (command loss, shutdown) go at once,
+when no command paces them. The 3 s contract counts from those boundaries.
+Free-running: at its arrival.
 
 Faults (atlantis_sim.core.faults, parameters `faults.*`): GPS without fix
 (frames go on, fix_status 0 and satellites 3, position and velocity frozen at
