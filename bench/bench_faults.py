@@ -201,8 +201,8 @@ def kill_trial(graph: Any, bus: Any, probe: Probe, node: str, rng: random.Random
 
 def wall_clock_campaign(work: Path, trials: int) -> dict[str, list[float]]:
     from atlantis_gnc.graph import RestartPolicy, node_graph
-    from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, straight_line
-    from atlantis_sim.fault_rig import BusLog, kinematic_controller, start_boat
+    from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, kinematic_controller, straight_line
+    from atlantis_sim.fault_rig import BusLog, start_boat
 
     no_fix = [(GPS_PHASE_START_S + GPS_SPACING_S * k, GPS_WINDOW_S) for k in range(trials)]
     silent = [(GPS_PHASE_START_S + GPS_SPACING_S * k + GPS_SPACING_S / 2, GPS_WINDOW_S) for k in range(trials)]
@@ -490,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.trials < 1 or args.soak_sim_s <= 0 or args.fuzz_frames < 0 or args.fuzz_commands < 0:
         parser.error("--trials must be >= 1, --soak-sim-s > 0, --fuzz-frames and --fuzz-commands >= 0")
-    from atlantis_sim.fault_rig import kinematic_controller
+    from atlantis_sim.closed_loop import kinematic_controller
 
     work = Path(tempfile.mkdtemp(prefix="bench_faults_"))
     kinematic_controller(work / "controller.yaml")

@@ -44,12 +44,9 @@ def plant_core() -> float:
 
 
 def controller_file(work: Path) -> Path:
-    from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
-    from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_controller
+    from atlantis_sim.closed_loop import kinematic_controller
 
-    return save_controller(work / "controller.yaml", design_controller(
-        discretize(normalized_kinematic_model()), cross_track_max=0.15, rudder_rate_max_rad_s=math.radians(25),
-        kind=ControllerKind.KINEMATIC_LQR))
+    return kinematic_controller(work / "controller.yaml")
 
 
 def lockstep_run(work: Path, seed: int, label: str, controller: Path, duration_s: float = 120.0,

@@ -6,7 +6,6 @@ Each bad file goes to the real lqg_controller node (a process, in the private ne
 
 from __future__ import annotations
 
-import math
 import subprocess
 import sys
 
@@ -15,15 +14,13 @@ import yaml
 
 from atlantis_gnc.core.files import MAX_FILE_BYTES
 from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
-from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_controller
 from atlantis_gnc.core.statespace import save_model
 from atlantis_gnc.tools import design as design_tool
+from atlantis_sim.closed_loop import kinematic_controller
 
 
 def _controller(tmp_path):
-    design = design_controller(discretize(normalized_kinematic_model()), cross_track_max=0.15,
-                               rudder_rate_max_rad_s=math.radians(25), kind=ControllerKind.KINEMATIC_LQR)
-    return save_controller(tmp_path / "good.yaml", design)
+    return kinematic_controller(tmp_path / "good.yaml")
 
 
 def _broken(tmp_path, change, name="bad.yaml"):

@@ -24,12 +24,12 @@ from std_msgs.msg import Header
 
 from atlantis_gnc.core.control_loop import ControlLoop
 from atlantis_gnc.core.identification import identify
-from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
 from atlantis_gnc.core.lqg import ControllerKind, LqgController, design_controller, measurement, save_controller
 from atlantis_gnc.core.normalization import Normalization
 from atlantis_gnc.nodes.lqg_controller import LqgControllerNode, control_input
 from atlantis_gnc.ros import COMMAND_QOS, ns_to_stamp, stamp_to_ns
 from atlantis_msgs.msg import ControllerState, RudderCommand, TrackError, WingCommand
+from atlantis_sim.closed_loop import kinematic_controller
 
 RATE_MAX = math.radians(25)
 PERIOD_NS = 200_000_000
@@ -53,9 +53,7 @@ def lqg_file(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def kinematic_file(tmp_path_factory):
-    design = design_controller(discretize(normalized_kinematic_model()), cross_track_max=0.15,
-                               rudder_rate_max_rad_s=RATE_MAX, kind=ControllerKind.KINEMATIC_LQR)
-    return save_controller(tmp_path_factory.mktemp("kinematic") / "controller.yaml", design)
+    return kinematic_controller(tmp_path_factory.mktemp("kinematic") / "controller.yaml")
 
 
 class Harness:

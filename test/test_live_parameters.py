@@ -23,13 +23,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from test_can_bridge_node import Bridge
-from test_controller_node import RATE_MAX, Harness
+from test_controller_node import Harness
 from test_guidance_node import END, MS, ORIGIN, STEADY, T0, Graph, moving_east
 
 from atlantis_can_bridge.nodes.can_bridge import CanBridgeNode
 from atlantis_gnc.core.ilos import IlosInput, IlosLoop, ilos_parameters_from_settings
-from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
-from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_controller
 from atlantis_gnc.graph import executable_path
 from atlantis_gnc.nodes import lqg_controller
 from atlantis_gnc.nodes.foxglove_bridge import FoxgloveBridgeNode
@@ -40,6 +38,7 @@ from atlantis_gnc.nodes.standard_views import StandardViewsNode
 from atlantis_gnc.ros import COMMAND_QOS, ParameterError, ns_to_stamp, stamp_to_ns
 from atlantis_gnc.ros.params import READ_ONLY
 from atlantis_msgs.msg import ControllerState, RudderCommand, TrackError
+from atlantis_sim.closed_loop import kinematic_controller
 from atlantis_sim.nodes.identification_pilot import IdentificationPilotNode
 from atlantis_sim.nodes.plant_sim import PlantSimNode
 
@@ -49,9 +48,7 @@ RCLPY_OWN = {"use_sim_time", "start_type_description_service"}
 
 @pytest.fixture(scope="module")
 def controller_file(tmp_path_factory):
-    design = design_controller(discretize(normalized_kinematic_model()), cross_track_max=0.15,
-                               rudder_rate_max_rad_s=RATE_MAX, kind=ControllerKind.KINEMATIC_LQR)
-    return save_controller(tmp_path_factory.mktemp("kinematic") / "controller.yaml", design)
+    return kinematic_controller(tmp_path_factory.mktemp("kinematic") / "controller.yaml")
 
 
 class Params:

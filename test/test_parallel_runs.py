@@ -9,14 +9,10 @@ scores (nothing crossed), equal to a run of it alone.
 
 from __future__ import annotations
 
-import math
-
 import pytest
 from conftest import PARAMS
 
-from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
-from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_controller
-from atlantis_sim.closed_loop import Driver, SimRun, run_sim, straight_line
+from atlantis_sim.closed_loop import Driver, SimRun, kinematic_controller, run_sim, straight_line
 from atlantis_sim.parallel import SimJob, can_isolate, run_jobs
 from atlantis_sim.workflow import ORIGIN_DEG
 
@@ -27,9 +23,7 @@ def test_runs_side_by_side_do_not_hear_each_other_and_equal_a_run_alone(e2e_env,
     for key, value in e2e_env.items():
         monkeypatch.setenv(key, value)
     assert can_isolate(), "the tests run as root in a private namespace (make test): parallel runs must isolate"
-    controller = save_controller(tmp_path / "controller.yaml", design_controller(
-        discretize(normalized_kinematic_model()), cross_track_max=0.15, rudder_rate_max_rad_s=math.radians(25),
-        kind=ControllerKind.KINEMATIC_LQR))
+    controller = kinematic_controller(tmp_path / "controller.yaml")
 
     def sim_run(driver: Driver = Driver.CONTROLLER) -> SimRun:
         return SimRun(lines=[straight_line(ORIGIN_DEG, length_m=300.0)], duration_s=60.0, driver=driver,

@@ -26,8 +26,8 @@ from atlantis_gnc.core.supervision import (
     describe_exit,
 )
 from atlantis_gnc.graph import GraphError, NodeGraph, NodeSpec, node_graph
-from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, straight_line
-from atlantis_sim.fault_rig import MODE_CONTROL, MODE_SAFE, BusLog, first_after, kinematic_controller, start_boat
+from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, kinematic_controller, straight_line
+from atlantis_sim.fault_rig import MODE_CONTROL, MODE_SAFE, BusLog, first_after, start_boat
 
 ORIGIN = (36.8, -121.8)
 BRIDGE_FAULTS = "recv:error@3000x5,recv:oserror@6000,send:error@40,send:full@60x3"

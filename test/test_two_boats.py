@@ -15,10 +15,8 @@ import pytest
 from conftest import PARAMS
 
 from atlantis_can_bridge.core.bus import BusConfig
-from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
-from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_controller
 from atlantis_gnc.graph import GraphError
-from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, SimRun, run_boats, straight_line
+from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, SimRun, kinematic_controller, run_boats, straight_line
 from atlantis_sim.workflow import ORIGIN_DEG
 
 pytestmark = pytest.mark.e2e
@@ -26,16 +24,10 @@ pytestmark = pytest.mark.e2e
 SECOND_BUS = "239.74.163.3"
 
 
-def _controller(tmp_path):
-    return save_controller(tmp_path / "controller.yaml", design_controller(
-        discretize(normalized_kinematic_model()), cross_track_max=0.15, rudder_rate_max_rad_s=math.radians(25),
-        kind=ControllerKind.KINEMATIC_LQR))
-
-
 def test_two_boats_on_one_domain_each_hold_their_own_line(e2e_env, monkeypatch, tmp_path):
     for key, value in e2e_env.items():
         monkeypatch.setenv(key, value)
-    controller = _controller(tmp_path)
+    controller = kinematic_controller(tmp_path / "controller.yaml")
     east = straight_line(ORIGIN_DEG, length_m=300.0, line_id=1)
     north = straight_line(ORIGIN_DEG, length_m=300.0, azimuth_rad=math.pi / 2, start_enu_m=(500.0, 0.0))
     boat1 = SimRun(lines=[east], duration_s=50.0, controller_file=controller, settle_s=20.0, namespace="boat1",

@@ -27,6 +27,8 @@ from rclpy.experimental import EventsExecutor
 
 from atlantis_gnc.core.geodesy import LocalTangentPlane
 from atlantis_gnc.core.guidance import GeoLine
+from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
+from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_controller
 from atlantis_gnc.graph import NEVER, GraphError, NodeGraph, NodeSpec, RestartPolicy, node_graph
 from atlantis_gnc.nodes.foxglove_bridge import LIVE_VIEW_SUBSCRIPTIONS, live_view_nodes
 from atlantis_gnc.nodes.foxglove_bridge import PARAMETERS as FOXGLOVE_PARAMETERS
@@ -34,7 +36,7 @@ from atlantis_gnc.ros.names import BOAT_NAMESPACE, boat_sim_remaps, boat_topic, 
 from atlantis_sim.core.scoring import CrossTrackScore, score
 from atlantis_sim.nodes.run_monitor import RunMonitor, RunSamples
 
-__all__ = ["Driver", "SimRun", "ClosedLoopRun", "run_sim", "run_boats", "straight_line", "back_and_forth", "UDP_MULTICAST_GROUP", "SIM_OVERLAY"]
+__all__ = ["Driver", "SimRun", "ClosedLoopRun", "run_sim", "run_boats", "kinematic_controller", "straight_line", "back_and_forth", "UDP_MULTICAST_GROUP", "SIM_OVERLAY"]
 
 UDP_MULTICAST_GROUP = "239.74.163.2"
 """python-can's default IPv4 group; routed to loopback inside the private namespace (as in params/sim.yaml)."""
@@ -142,6 +144,14 @@ def _recorded_topics(run: SimRun, params_dir: Path) -> set[str]:
 
 
 _runs = itertools.count()
+
+
+def kinematic_controller(path: Path, cross_track_max_m: float = 0.15) -> Path:
+    """A controller file: the kinematic LQR, Bryson's rule on cross-track with `cross_track_max_m` (0.15 m as the
+    end-to-end tests and bench_sim use)."""
+    return Path(save_controller(path, design_controller(
+        discretize(normalized_kinematic_model()), cross_track_max=cross_track_max_m,
+        rudder_rate_max_rad_s=math.radians(25), kind=ControllerKind.KINEMATIC_LQR)))
 
 
 def run_domain(base: int) -> int:

@@ -27,11 +27,9 @@ from typing import Any
 from atlantis_can_bridge.core.bus import BusConfig, enlarge_receive_buffer
 from atlantis_can_bridge.core.dbc import CanCodec
 from atlantis_gnc.core.guidance import GeoLine
-from atlantis_gnc.core.kinematic import discretize, normalized_kinematic_model
-from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_controller
 from atlantis_gnc.graph import NEVER, GraphError, NodeGraph, NodeSpec, RestartPolicy
 
-__all__ = ["BusLog", "Frame", "start_boat", "kinematic_controller", "flat_lines", "MODE_CONTROL", "MODE_SAFE",
+__all__ = ["BusLog", "Frame", "start_boat", "flat_lines", "MODE_CONTROL", "MODE_SAFE",
            "first_after", "last_before", "rudder_angles", "GNC_NODES", "FaultSchedule", "FaultRun",
            "lockstep_fault_run", "FAULT_RUN_TOPICS", "TRUE_STATE_PERIOD_S", "child_pids"]
 
@@ -122,14 +120,6 @@ class BusLog:
         self.stopping.set()
         self.thread.join()
         self.bus.shutdown()
-
-
-def kinematic_controller(path: Path, cross_track_max_m: float = 0.15) -> Path:
-    """A controller file: the kinematic LQR, Bryson's rule on cross-track with `cross_track_max_m` (0.15 m as the
-    end-to-end tests and bench_sim use)."""
-    return Path(save_controller(path, design_controller(
-        discretize(normalized_kinematic_model()), cross_track_max=cross_track_max_m,
-        rudder_rate_max_rad_s=math.radians(25), kind=ControllerKind.KINEMATIC_LQR)))
 
 
 def flat_lines(lines: Iterable[GeoLine]) -> list[float]:
@@ -308,7 +298,7 @@ def lockstep_fault_run(work: Path, *, params_dir: Path, schedule: FaultSchedule 
     With `kill_controller_at_s`, lqg_controller is SIGKILLed once the bus time passes it: the supervisor restarts
     it while the plant waits for the step's command, and the run's `restarts` says so."""
     from atlantis_gnc.core.bags import atlantis_typestore, read_messages, stamp_ns
-    from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, SimRun, run_sim, straight_line
+    from atlantis_sim.closed_loop import UDP_MULTICAST_GROUP, SimRun, kinematic_controller, run_sim, straight_line
 
     controller = kinematic_controller(work / "controller.yaml", cross_track_max_m)
     bus = BusLog("udp_multicast", UDP_MULTICAST_GROUP)

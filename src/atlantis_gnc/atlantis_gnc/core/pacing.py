@@ -14,8 +14,9 @@ is the stamp the next pacing fix should have (the last paced stamp plus the
 period); when no fix has paced a step by that stamp plus the node's
 `fix_timeout_s`, :meth:`FixPacer.step_without_fix` paces a step at the
 expected stamp (the node then dead-reckons it), and the next one is expected
-a period later. The timeout must exceed the GPS period, so that a fix whose
-phase moved by one GPS period (one lost fix) is waited for and paces.
+a period later. The node's timeout (0.08 s) is below the GPS period: the
+fix after a lost one is not waited for, the dead-reckoned step goes at the
+expected stamp, and the 5 Hz phase is kept.
 """
 
 from __future__ import annotations
