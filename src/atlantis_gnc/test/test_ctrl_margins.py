@@ -10,6 +10,7 @@ from gnc_systems import boat_model, with_kalman_gain
 from atlantis_gnc.core.disturbance import DisturbanceSpec
 from atlantis_gnc.core.errors import DesignError
 from atlantis_gnc.core.kinematic import discretize, kinematic_model
+from atlantis_gnc.core.large_signal import returns_from
 from atlantis_gnc.core.lqg import EstimatorForm, design_controller, load_controller
 from atlantis_gnc.core.margins import (
     MarginError,
@@ -102,7 +103,7 @@ def test_design_tool_refuses_a_small_delay_margin_unless_forced(model, tmp_path,
     assert load_controller(out).form is tool.DEFAULT_FORM
 
 
-def test_design_tool_default_y_max_is_the_smallest_keeping_the_margin(model, tmp_path, capsys):
+def test_design_tool_default_y_max_is_the_smallest_keeping_the_margin_and_coming_back(model, tmp_path, capsys):
     model_file = save_model(tmp_path / "model.yaml", model)
     out = tmp_path / "c.yaml"
     # the whole grid (the default floor of 0.3 m is pinned below)
@@ -115,8 +116,9 @@ def test_design_tool_default_y_max_is_the_smallest_keeping_the_margin(model, tmp
         d = tool.design_family(model, kind=tool.ControllerKind.LQG, design_speed_mps=2.0, rudder_rate_max_rad_s=math.radians(25),
                                cross_track_max_m=(y,), form=tool.DEFAULT_FORM, disturbances=spec,
                                rudder_angle_max_rad=math.radians(10.0))[0][1]
-        kept = loop_margins(d).delay_margin_s >= 0.2 and tool.steers_toward_line(d)
-        assert kept == (y == chosen)  # nothing smaller keeps the margin; the chosen one does
+        kept = loop_margins(d).delay_margin_s >= 0.2 and tool.steers_toward_line(d) and all(
+            r.returned for r in returns_from(d))
+        assert kept == (y == chosen)  # nothing smaller keeps the margin and comes back (core.large_signal); this does
     saved = load_controller(out)
     assert saved.augmentation is not None and saved.augmentation.names == ("rudder_trim",)
     assert "DM" in text and (tmp_path / "fam" / "margins.png").stat().st_size > 10_000

@@ -2,15 +2,18 @@
 
     atlantis-design MODEL.yaml -o CONTROLLER.yaml [--cross-track-max-m Y] [--rudder-angle-max-deg 10] [--design-speed-mps 2]
                     [--form current|predictor] [--disturbances rudder_trim|both|cross_track_drift|none]
-                    [--latency-s 0.02] [--force] [--family-dir DIR]
+                    [--latency-s 0.02] [--return-from-m 2 5 8] [--rudder-stop-deg 25] [--force] [--family-dir DIR]
 
 For every design it prints K, the closed-loop poles and the loop's gain, phase
 and delay margins (loop broken at the rudder-rate input, on the identified
-model with the modelled command latency: :mod:`atlantis_gnc.core.margins`).
-It refuses (exit 2) a design whose delay margin is below one GNC period, or
-whose gains steer away from the line, unless --force. Without
---cross-track-max-m the y_max is the smallest of MARGIN_GRID_M that keeps
-that delay margin.
+model with the modelled command latency: :mod:`atlantis_gnc.core.margins`),
+and for the design it writes, whether it comes back to the line from 2, 5 and
+8 m against the rudder's rate limit and stops (:mod:`atlantis_gnc.core.large_signal`:
+a limit cycle the linear margins do not show). It refuses (exit 2) a design
+whose delay margin is below one GNC period, whose gains steer away from the
+line, or that does not come back, unless --force. Without --cross-track-max-m
+the y_max is the smallest of MARGIN_GRID_M (from --min-cross-track-max-m) that
+keeps that delay margin and comes back.
 
 By default the LQG carries the rudder-trim disturbance state
 (:mod:`atlantis_gnc.core.disturbance`; --disturbances both adds the
@@ -46,6 +49,12 @@ from atlantis_gnc.core.contract import ACTUATOR_RUDDER_RATE_LIMIT_RAD_S
 from atlantis_gnc.core.disturbance import Disturbance, DisturbanceSpec
 from atlantis_gnc.core.errors import AtlantisGncError, DesignError
 from atlantis_gnc.core.files import one_line
+from atlantis_gnc.core.large_signal import (
+    DEFAULT_RUDDER_STOP_RAD,
+    DEFAULT_STARTS_M,
+    LargeSignalReturn,
+    returns_from,
+)
 from atlantis_gnc.core.lqg import (
     ControllerDesign,
     ControllerKind,
@@ -60,7 +69,7 @@ from atlantis_gnc.core.normalization import Normalization
 from atlantis_gnc.core.statespace import StateSpaceModel, load_model
 
 __all__ = ["main", "normalized_cross_track_max", "FAMILY_CROSS_TRACK_MAX_M", "MARGIN_GRID_M", "design_family",
-           "plant_zeros", "margin_family", "default_cross_track_max", "steers_toward_line", "SteeringError",
+           "plant_zeros", "margin_family", "default_cross_track_max", "steers_toward_line", "SteeringError", "LargeSignalError",
            "DEFAULT_FORM", "DEFAULT_RUDDER_ANGLE_MAX_DEG", "default_disturbances"]
 
 FAMILY_CROSS_TRACK_MAX_M = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
@@ -71,7 +80,9 @@ DEFAULT_MIN_CROSS_TRACK_MAX_M = 0.3
 """The smallest y_max the default considers, m. The margins are those of the linear loop; the rudder's rate
 limit is not linear. On the demo's identified model every design below 0.3 m that kept the delay margin
 (0.05-0.2 m, margins 0.5-0.8 s) limit-cycled against the simulated boat from a 5-8 m start, the rudder
-slewing at its limit (STE std 4-8 m offline), while 0.3 m held the line from 2, 5 and 8 m (0.16-0.17 m)."""
+slewing at its limit (STE std 4-8 m offline), while 0.3 m held the line from 2, 5 and 8 m (0.16-0.17 m).
+The large-signal check (core.large_signal) finds the same 0.3 m on that model from the whole grid; the floor
+stays as a second guard, the check's evidence being two models."""
 MARGIN_GRID_M = (0.05, 0.075, 0.1, 0.125, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
 """The y_max searched for the default: the smallest keeping a delay margin of one GNC period, m."""
 DEFAULT_RUDDER_ANGLE_MAX_DEG = math.inf
@@ -105,6 +116,11 @@ def default_disturbances(design_speed_mps: float, *, rudder_trim: bool = True, c
 
 class SteeringError(DesignError):
     """A controller that steers the kinematic boat (eq. 22) away from the line: its model's signs are not physical."""
+
+
+class LargeSignalError(DesignError):
+    """A controller that does not come back to the line from metres off it against the rudder's rate limit and stops
+    (a limit cycle the linear margins do not show: :mod:`atlantis_gnc.core.large_signal`)."""
 
 
 def normalized_cross_track_max(cross_track_max_m: float, design_speed_mps: float, kind: Normalization) -> float:
@@ -144,9 +160,12 @@ def default_cross_track_max(model: StateSpaceModel, *, kind: ControllerKind, des
                             rudder_rate_max_rad_s: float, form: EstimatorForm, disturbances: DisturbanceSpec | None,
                             latency_s: float = DEFAULT_LATENCY_S, grid_m: Sequence[float] = MARGIN_GRID_M,
                             rudder_angle_max_rad: float = math.inf,
-                            minimum_delay_margin_s: float | None = None) -> tuple[float, ControllerDesign, DesignMargins]:
+                            minimum_delay_margin_s: float | None = None,
+                            starts_m: Sequence[float] = DEFAULT_STARTS_M,
+                            rudder_stop_rad: float = DEFAULT_RUDDER_STOP_RAD) -> tuple[float, ControllerDesign, DesignMargins]:
     """The smallest y_max of `grid_m` whose design keeps a delay margin of `minimum_delay_margin_s` (default one
-    GNC period) and steers to the line.
+    GNC period), steers to the line, and comes back to it from each of `starts_m` against the rate limit and the
+    rudder stops (:mod:`atlantis_gnc.core.large_signal`; no starts: not checked).
 
     Raises
     ------
@@ -156,6 +175,7 @@ def default_cross_track_max(model: StateSpaceModel, *, kind: ControllerKind, des
     minimum = model.dt_s if minimum_delay_margin_s is None else minimum_delay_margin_s
     best: tuple[float, float] = (-math.inf, math.nan)
     failure = ""
+    limit_cycles: list[str] = []
     for y_max in sorted(grid_m):
         try:
             design = design_family(model, kind=kind, design_speed_mps=design_speed_mps, rudder_rate_max_rad_s=rudder_rate_max_rad_s,
@@ -167,8 +187,19 @@ def default_cross_track_max(model: StateSpaceModel, *, kind: ControllerKind, des
             continue
         if margins.closed_loop_stable and margins.delay_margin_s >= minimum and steers_toward_line(
                 design, design_speed_mps=design_speed_mps):
-            return y_max, design, margins
+            stuck = [r for r in returns_from(design, starts_m, design_speed_mps=design_speed_mps,
+                                             rudder_stop_rad=rudder_stop_rad) if not r.returned]
+            if not stuck:
+                return y_max, design, margins
+            limit_cycles.append(f"{y_max:g} m ({stuck[0].describe()})")
+            continue
         best = max(best, (margins.delay_margin_s, y_max))
+    if limit_cycles:
+        raise LargeSignalError(
+            f"no y_max in {list(grid_m)} m both keeps a delay margin of {minimum:g} s and comes back to the line against "
+            f"the rudder's rate limit and stops; those with the margin do not: {'; '.join(limit_cycles)}. The model "
+            f"(order {model.n_states}) may be one the data do not justify: identify again (longer passes, or --order), "
+            "or pass --cross-track-max-m with --force")
     raise MarginError(f"no y_max in {list(grid_m)} m keeps a delay margin of {minimum:g} s with latency {latency_s:g} s; "
                       + (f"the best was {best[0]:.3f} s at y_max {best[1]:g} m" if math.isfinite(best[0]) else "no design")
                       + failure)
@@ -275,7 +306,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--min-cross-track-max-m", type=float, default=DEFAULT_MIN_CROSS_TRACK_MAX_M,
                         help="without --cross-track-max-m, the smallest y_max considered, m (default 0.3: tighter "
                              "designs limit-cycle against the rudder's rate limit from a few metres off the line)")
-    parser.add_argument("--force", action="store_true", help="write the controller even when its margins or steering fail the checks")
+    parser.add_argument("--rudder-stop-deg", type=float, default=math.degrees(DEFAULT_RUDDER_STOP_RAD),
+                        help="the rudder's stops for the large-signal check, deg (default 25, the Atlantis')")
+    parser.add_argument("--return-from-m", type=float, nargs="*", default=list(DEFAULT_STARTS_M),
+                        help="offsets the controller must come back from against the rate limit and the stops, m "
+                             "(default 2 5 8; none: not checked)")
+    parser.add_argument("--force", action="store_true",
+                        help="write the controller even when its margins, steering or large-signal return fail the checks")
     parser.add_argument("--family-dir", type=Path, help="also write the y_max family (family.txt, pole_zero.png, margins.png) here")
     args = parser.parse_args(argv)
     limit_deg_s = math.degrees(ACTUATOR_RUDDER_RATE_LIMIT_RAD_S)
@@ -296,6 +333,10 @@ def main(argv: list[str] | None = None) -> int:
         disturbances = default_disturbances(args.design_speed_mps, rudder_trim=args.disturbances in ("rudder_trim", "both"),
                                             cross_track_drift=args.disturbances in ("cross_track_drift", "both")) if lqg else None
         rate = math.radians(args.rudder_rate_max_deg_s)
+        stop_rad = math.radians(args.rudder_stop_deg)
+        if not (math.isfinite(stop_rad) and stop_rad > 0) or any(not (math.isfinite(v) and v > 0) for v in args.return_from_m):
+            raise DesignError(f"--rudder-stop-deg and --return-from-m must be positive and finite; found "
+                              f"{args.rudder_stop_deg:g} deg and {args.return_from_m} m")
         delta_max = math.radians(args.rudder_angle_max_deg)
         psi_max = math.radians(args.azimuth_max_deg) / (
             max(args.design_speed_mps, 1e-9) ** model.normalization.azimuth_power
@@ -306,10 +347,13 @@ def main(argv: list[str] | None = None) -> int:
                                                     rudder_rate_max_rad_s=rate, form=form, disturbances=disturbances,
                                                     latency_s=args.latency_s, rudder_angle_max_rad=delta_max,
                                                     minimum_delay_margin_s=args.target_delay_margin_periods * model.dt_s,
-                                                    grid_m=[y for y in MARGIN_GRID_M if y >= args.min_cross_track_max_m])
+                                                    grid_m=[y for y in MARGIN_GRID_M if y >= args.min_cross_track_max_m],
+                                                    starts_m=args.return_from_m if lqg else (),
+                                                    rudder_stop_rad=stop_rad)
             print(f"y_max {y_max_m:g} m: the smallest of {[y for y in MARGIN_GRID_M if y >= args.min_cross_track_max_m]} m "
                   f"keeping a delay margin of "
-                  f"{args.target_delay_margin_periods * model.dt_s:g} s ({args.target_delay_margin_periods:g} GNC periods)")
+                  f"{args.target_delay_margin_periods * model.dt_s:g} s ({args.target_delay_margin_periods:g} GNC periods)"
+                  + (f" and coming back from {', '.join(f'{v:g}' for v in args.return_from_m)} m" if lqg and args.return_from_m else ""))
         elif y_max_m is None:
             y_max_m = 0.3
         design = design_controller(
@@ -335,9 +379,24 @@ def main(argv: list[str] | None = None) -> int:
                                 "boat (eq. 22) it does not return from a 0.2 m offset (a sign of the model that is not "
                                 "physical, or a design too tight for the lag-free kinematic boat); check the "
                                 "identification, choose a larger y_max, or --force")
+        returns: list[LargeSignalReturn] = []
+        if lqg and args.return_from_m:
+            returns = returns_from(design, args.return_from_m, design_speed_mps=args.design_speed_mps,
+                                   rudder_stop_rad=stop_rad)
+            print("large-signal return (rate limit, stops " f"{args.rudder_stop_deg:g} deg): "
+                  + "; ".join(r.describe() for r in returns))
+            stuck = [r for r in returns if not r.returned]
+            if stuck and not args.force:
+                raise LargeSignalError(
+                    f"the controller does not come back to the line {stuck[0].describe()}: against the rudder's rate "
+                    f"limit and stops it settles into a limit cycle the linear margins do not show; choose a larger "
+                    f"--cross-track-max-m, identify again, or --force")
         design = replace(design, provenance={**design.provenance, "margins": {
             "gain_margin_db": margins.gain_margin_db, "phase_margin_deg": margins.phase_margin_deg,
-            "delay_margin_s": margins.delay_margin_s, "latency_s": margins.latency_s}})
+            "delay_margin_s": margins.delay_margin_s, "latency_s": margins.latency_s},
+            **({"large_signal_return": {"rudder_stop_deg": args.rudder_stop_deg, "design_speed_mps": args.design_speed_mps,
+                                        "tail_max_m": {f"{r.start_m:g}": round(r.tail_max_m, 4) for r in returns}}}
+               if returns else {})})
         save_controller(args.output, design)
     except (AtlantisGncError, OSError) as exc:
         print(f"atlantis-design: error: {one_line(exc)}", file=sys.stderr)

@@ -1,0 +1,64 @@
+"""The large-signal check: back to the line from metres off it, against the rate limit and the rudder stops."""
+
+
+import pytest
+from gnc_systems import boat_model, with_kalman_gain
+
+from atlantis_gnc.core.large_signal import DEFAULT_STARTS_M, returns_from
+from atlantis_gnc.core.lqg import design_controller, load_controller
+from atlantis_gnc.core.margins import loop_margins
+from atlantis_gnc.core.normalization import Normalization
+from atlantis_gnc.core.statespace import save_model
+from atlantis_gnc.tools import design as tool
+
+RATE = 0.4363
+
+
+@pytest.fixture(scope="module")
+def model():
+    return with_kalman_gain(boat_model(damping=0.0).replace(normalization=Normalization.EXACT))
+
+
+def design(model, y_max_m):
+    return design_controller(model, cross_track_max=tool.normalized_cross_track_max(y_max_m, 2.0, model.normalization),
+                             rudder_rate_max_rad_s=RATE)
+
+
+def test_a_design_with_its_margin_can_still_limit_cycle_from_metres_off_and_a_looser_one_comes_back(model):
+    tight, loose = design(model, 0.1), design(model, 0.2)
+    assert loop_margins(tight).delay_margin_s >= 0.2  # the linear check passes it
+    near, mid, far = returns_from(tight)
+    assert near.returned and near.tail_max_m < 0.05  # from 2 m the rate limit is not reached for long
+    assert not mid.returned and mid.tail_max_m > 2.0 and not far.returned  # from 5 and 8 m: a limit cycle of metres
+    assert "NOT back" in mid.describe() and mid.start_m == 5.0
+    assert all(r.returned for r in returns_from(loose, DEFAULT_STARTS_M))
+
+
+def test_the_design_tool_refuses_a_design_that_does_not_come_back_unless_forced(model, tmp_path, capsys):
+    model_file = save_model(tmp_path / "model.yaml", model)
+    out = tmp_path / "c.yaml"
+    assert tool.main([str(model_file), "-o", str(out), "--cross-track-max-m", "0.1", "--disturbances", "none"]) == 2
+    err = capsys.readouterr().err
+    assert "does not come back to the line from" in err and "limit cycle the linear margins do not show" in err
+    assert not out.exists()
+    assert tool.main([str(model_file), "-o", str(out), "--cross-track-max-m", "0.1", "--disturbances", "none",
+                      "--force"]) == 0
+    assert max(load_controller(out).model.provenance["large_signal_return"]["tail_max_m"].values()) > 0.5
+    assert tool.main([str(model_file), "-o", str(out), "--cross-track-max-m", "0.1", "--disturbances", "none",
+                      "--return-from-m"]) == 0  # no starts: not checked
+
+
+def test_the_default_y_max_is_the_smallest_that_also_comes_back(model, tmp_path, capsys):
+    model_file = save_model(tmp_path / "model.yaml", model)
+    out = tmp_path / "c.yaml"
+    assert tool.main([str(model_file), "-o", str(out), "--min-cross-track-max-m", "0", "--disturbances", "none"]) == 0
+    text = capsys.readouterr().out
+    chosen = float(text.split("y_max ")[1].split(" m")[0])
+    assert "and coming back from 2, 5, 8 m" in text and "from 8 m:" in text
+    for y in [v for v in tool.MARGIN_GRID_M if v <= chosen]:
+        d = design(model, y)
+        kept = loop_margins(d).delay_margin_s >= 0.2 and tool.steers_toward_line(d)
+        back = all(r.returned for r in returns_from(d))
+        assert (kept and back) == (y == chosen), y  # nothing smaller passes both; the chosen one does
+    assert any(loop_margins(design(model, y)).delay_margin_s >= 0.2 for y in tool.MARGIN_GRID_M if y < chosen)
+    assert all(v <= 0.5 for v in load_controller(out).model.provenance["large_signal_return"]["tail_max_m"].values())
