@@ -96,8 +96,10 @@ def shortened_workflow(out: Path, domain_id: int) -> tuple[Any, dict[str, Any]]:
     assert [str(b.resolve()) for b in bags] == model.provenance["bags"]
     # One speed and three passes give a weaker model than the demo's three speeds: on it the tool's default
     # design is refused (no y_max from 0.3 m keeps one period of delay margin); the rudder-trim state and a
-    # 10 deg rudder-angle cost keep 0.30 s (offline from 3 m: STE std 0.15 m).
-    controller_file = design(w, model_file, options=["--disturbances", "rudder_trim", "--rudder-angle-max-deg", "10"])
+    # 10 deg rudder-angle cost keep 0.30 s (offline from 3 m: STE std 0.15 m). On it no design comes back from
+    # 5 m against the rate limit and the stops (core.large_signal); the run starts 3 m off, so that is the check.
+    controller_file = design(w, model_file, options=["--disturbances", "rudder_trim", "--rudder-angle-max-deg", "10",
+                                                     "--return-from-m", "2", "3"])
     load_controller(controller_file)
     entry = closed_loop(w, "trolling", controller_file, back_and_forth(ORIGIN_DEG, length_m=200.0, passes=1),
                         duration_s=110.0, sim={"initial_north_m": 3.0, "plant.seed": 5}, settle_s=30.0)

@@ -97,6 +97,15 @@ def test_buffer_keeps_history_s_of_samples():
     assert len(b.samples) == 51
 
 
+def test_buffer_is_gone_exactly_past_its_age_limit_and_runs_of_equal_values_start_at_their_first_sample():
+    b = SensorBuffer("heading", max_age_s=0.05, frozen_after_s=2.0, frozen_fields=1)
+    assert b.gone(0)  # nothing yet
+    for k, value in enumerate([(0.1, 0.0), (0.1, 0.5), (0.2, 0.5), (0.2, 0.7)]):  # only the yaw is compared
+        b.add(k * 10 * MS, value)
+    assert [s.unchanged_since_ns for s in b.samples] == [0, 0, 20 * MS, 20 * MS]
+    assert not b.gone(30 * MS + 50 * MS) and b.gone(30 * MS + 50 * MS + 1)
+
+
 def test_buffer_picks_the_latest_sample_at_or_before_the_fix_within_the_tolerance():
     b = SensorBuffer("rudder angle", max_age_s=0.05)
     for k in range(10):

@@ -84,6 +84,7 @@ from atlantis_gnc.ros import (
     run_node,
     stamp_to_ns,
 )
+from atlantis_gnc.ros.sensor_cdr import StampedFloats
 from atlantis_msgs.msg import ApparentWind, Heading, RudderAngle, RudderCommand, WaterSpeed, WingCommand, WingTail
 
 __all__ = ["CanBridgeNode", "main", "PARAMETERS", "GPS_FIX_STATUS", "SENSOR_TOPICS"]
@@ -517,13 +518,15 @@ class CanBridgeNode(Node):
         publisher = self.create_publisher(spec.msg_type, spec.topic, SENSOR_STREAM_QOS if spec.steered_by else SENSOR_QOS)
 
         record = spec.msg_type is RudderAngle  # the centring law's input
+        # Header + float64 fields: published as the bytes rclpy would serialize, without building the message
+        # (atlantis_gnc.ros.sensor_cdr; most of a publish's cost at 100 Hz)
+        cdr = StampedFloats(spec.msg_type, tuple(spec.fields))
+        signals = tuple(spec.fields.values())
 
         def publish(frame: DecodedFrame, stamp: Time) -> None:
             if record:
                 self.rudder_angles.add(stamp.nanoseconds / 1e9, frame.signals["angle_rad"])
-            msg = spec.msg_type(**{field: frame.signals[signal] for field, signal in spec.fields.items()})
-            msg.header.stamp, msg.header.frame_id = stamp.to_msg(), spec.frame_id
-            publisher.publish(msg)
+            publisher.publish(cdr.write(stamp.nanoseconds, spec.frame_id, [frame.signals[s] for s in signals]))
 
         return publish
 

@@ -52,25 +52,34 @@ class SensorBuffer:
     unchanged_since_ns: int | None = None
     out_of_order: int = 0
     frozen_fields: int | None = None  # the leading fields the frozen check compares (None: all)
+    _history_ns: int = field(init=False, repr=False, compare=False)
+    _max_age_ns: int = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_age_s) and self.max_age_s > 0):
             raise ValueError(f"{self.name}: max_age_s must be positive; found {self.max_age_s!r}")
         if not (math.isfinite(self.frozen_after_s) and self.frozen_after_s >= 0):
             raise ValueError(f"{self.name}: frozen_after_s must be >= 0 (0: no check); found {self.frozen_after_s!r}")
+        self._history_ns = round(self.history_s * 1e9)  # per sample (100 Hz) below: worked out once
+        self._max_age_ns = round(self.max_age_s * 1e9)
 
     def add(self, stamp_ns: int, value: tuple[float, ...]) -> bool:
         """Keep a sample; False (and counted) when it is not newer than the last one."""
-        if self.samples and stamp_ns <= self.samples[-1].stamp_ns:
-            self.out_of_order += 1
-            return False
-        n = self.frozen_fields
-        if not self.samples or value[:n] != self.samples[-1].value[:n]:
+        samples = self.samples
+        if samples:
+            last = samples[-1]
+            if stamp_ns <= last.stamp_ns:
+                self.out_of_order += 1
+                return False
+            n = self.frozen_fields
+            if value[:n] != last.value[:n]:
+                self.unchanged_since_ns = stamp_ns
+        else:
             self.unchanged_since_ns = stamp_ns
-        self.samples.append(Sample(int(stamp_ns), value, self.unchanged_since_ns))
-        horizon = stamp_ns - round(self.history_s * 1e9)
-        while len(self.samples) > 1 and self.samples[0].stamp_ns < horizon:
-            self.samples.popleft()
+        samples.append(Sample(int(stamp_ns), value, self.unchanged_since_ns))
+        horizon = stamp_ns - self._history_ns
+        while len(samples) > 1 and samples[0].stamp_ns < horizon:
+            samples.popleft()
         return True
 
     def settled(self, stamp_ns: int, tolerance_ns: int) -> bool:
@@ -82,7 +91,7 @@ class SensorBuffer:
 
     def gone(self, stamp_ns: int) -> bool:
         """True when no sample, or the newest one is already older than the age limit at `stamp_ns`."""
-        return not self.samples or stamp_ns - self.samples[-1].stamp_ns > round(self.max_age_s * 1e9)
+        return not self.samples or stamp_ns - self.samples[-1].stamp_ns > self._max_age_ns
 
     def at(self, stamp_ns: int, tolerance_ns: int) -> tuple[Sample | None, str]:
         """(the sample that belongs to `stamp_ns`, "") or (None, why there is none usable)."""

@@ -78,6 +78,7 @@ from atlantis_gnc.ros import (
     run_node,
     stamp_to_ns,
 )
+from atlantis_gnc.ros.sensor_cdr import SensorMessageError, StampedFloats
 from atlantis_msgs.msg import Heading, Line, RudderAngle, TrackError, WaterSpeed
 from atlantis_msgs.msg import Mission as MissionMsg
 from atlantis_msgs.srv import SetMission
@@ -120,7 +121,8 @@ PARAMETERS = (
     ParameterSpec("water_speed_max_age_s", 0.05, f"a water speed older than this at a dead-reckoned step makes it invalid, s "
                   f"({_AT_START})", 0.01, 10.0, read_only=True),
     ParameterSpec("fix_timeout_s", 0.08, "a step goes without a fix this long after the expected pacing fix, s (node clock); "
-                  "more than the GPS period (a fix one GPS period late still paces), and gnc_period_s + this under 0.4 s"
+                  "below the GPS period (the fix after a lost one then does not pace: the 5 Hz phase is kept), and "
+                  "gnc_period_s + this under 0.4 s (the bridge's and the controller's deadlines)"
                   + _LIVE, 0.01, 2.0),
     ParameterSpec("dead_reckoning_max_gap_s", 0.5, "a gap between heading or water speed samples longer than this ends "
                   f"dead reckoning until the next good fix, s ({_DR_AT_START})", 0.02, 10.0, read_only=True),
@@ -268,9 +270,15 @@ class LineGuidanceNode(Node):
 
         self.create_subscription(NavSatFix, "gps/fix", self.on_fix, SENSOR_STREAM_QOS)
         self.create_subscription(TwistStamped, "gps/velocity", self.on_velocity, SENSOR_STREAM_QOS)
-        self.create_subscription(RudderAngle, "rudder/angle", self.on_rudder, SENSOR_STREAM_QOS)
-        self.create_subscription(Heading, "heading", self.on_heading, SENSOR_STREAM_QOS)
-        self.create_subscription(WaterSpeed, "water_speed", self.on_water_speed, SENSOR_STREAM_QOS)
+        # The three 100 Hz streams as bytes (raw=True), read by ros.sensor_cdr: most of a message's cost is rclpy
+        # building it as Python objects; the values are the same to the last bit.
+        self.readers = {_RUDDER: StampedFloats(RudderAngle, ("angle_rad",)),
+                        _HEADING: StampedFloats(Heading, ("yaw_rad", "yaw_rate_rad_s")),
+                        _WATER: StampedFloats(WaterSpeed, ("speed_mps",))}
+        self.unreadable = 0
+        self.create_subscription(RudderAngle, "rudder/angle", self.on_rudder, SENSOR_STREAM_QOS, raw=True)
+        self.create_subscription(Heading, "heading", self.on_heading, SENSOR_STREAM_QOS, raw=True)
+        self.create_subscription(WaterSpeed, "water_speed", self.on_water_speed, SENSOR_STREAM_QOS, raw=True)
         self.publisher = self.create_publisher(TrackError, "track_error", LOSSLESS_QOS)
         self.mission_pub = self.create_publisher(MissionMsg, "mission", LATCHED_QOS)
         if self.mission is not None:
@@ -323,18 +331,30 @@ class LineGuidanceNode(Node):
     def on_velocity(self, msg: TwistStamped) -> None:
         self.on_sample(_VELOCITY, stamp_to_ns(msg.header.stamp), (msg.twist.linear.x, msg.twist.linear.y))
 
-    def on_rudder(self, msg: RudderAngle) -> None:
-        self.on_sample(_RUDDER, stamp_to_ns(msg.header.stamp), (msg.angle_rad,))
+    def read(self, name: str, raw: bytes) -> tuple[int, tuple[float, ...]] | None:
+        """(stamp ns, values) of a serialized 100 Hz sample; None (counted, logged) for bytes that are no such message."""
+        try:
+            return self.readers[name].read(raw)
+        except SensorMessageError as exc:
+            self.unreadable += 1
+            self.get_logger().warning(f"{name} sample dropped ({self.unreadable} so far): {exc}", throttle_duration_sec=5.0)
+            return None
 
-    def on_heading(self, msg: Heading) -> None:
-        stamp_ns = stamp_to_ns(msg.header.stamp)
-        self.dead_reckoner.add_heading(stamp_ns, msg.yaw_rad, msg.yaw_rate_rad_s)
-        self.on_sample(_HEADING, stamp_ns, (msg.yaw_rad, msg.yaw_rate_rad_s))
+    def on_rudder(self, raw: bytes) -> None:
+        if (sample := self.read(_RUDDER, raw)) is not None:
+            self.on_sample(_RUDDER, *sample)
 
-    def on_water_speed(self, msg: WaterSpeed) -> None:
-        stamp_ns = stamp_to_ns(msg.header.stamp)
-        self.dead_reckoner.add_speed(stamp_ns, msg.speed_mps)
-        self.on_sample(_WATER, stamp_ns, (msg.speed_mps,))
+    def on_heading(self, raw: bytes) -> None:
+        if (sample := self.read(_HEADING, raw)) is not None:
+            stamp_ns, (yaw_rad, yaw_rate_rad_s) = sample
+            self.dead_reckoner.add_heading(stamp_ns, yaw_rad, yaw_rate_rad_s)
+            self.on_sample(_HEADING, stamp_ns, (yaw_rad, yaw_rate_rad_s))
+
+    def on_water_speed(self, raw: bytes) -> None:
+        if (sample := self.read(_WATER, raw)) is not None:
+            stamp_ns, (speed_mps,) = sample
+            self.dead_reckoner.add_speed(stamp_ns, speed_mps)
+            self.on_sample(_WATER, stamp_ns, (speed_mps,))
 
     def on_sample(self, name: str, stamp_ns: int, value: tuple[float, ...]) -> None:
         inputs = self.sync.sample(name, stamp_ns, value)
