@@ -9,9 +9,13 @@ scores (nothing crossed), equal to a run of it alone.
 
 from __future__ import annotations
 
+import subprocess
+import time
+
 import pytest
 from conftest import PARAMS
 
+from atlantis_gnc.graph import GraphError
 from atlantis_sim.closed_loop import Driver, SimRun, kinematic_controller, run_sim, straight_line
 from atlantis_sim.parallel import SimJob, can_isolate, run_jobs
 from atlantis_sim.workflow import ORIGIN_DEG
@@ -42,3 +46,29 @@ def test_runs_side_by_side_do_not_hear_each_other_and_equal_a_run_alone(e2e_env,
     assert a.score == b.score == alone.score
     assert ilos.samples.commands_rad_s != a.samples.commands_rad_s  # the baseline steered, not a copy of the LQR
     assert "ilos_controller" in ilos.exit_codes and "lqg_controller" not in ilos.exit_codes
+
+
+def test_a_failing_run_leaves_no_node_process_of_the_run_beside_it(e2e_env, monkeypatch, tmp_path):
+    """The pool is terminated when a run fails; the other worker stops its nodes on the way out (they have
+    sessions of their own: left running, a lockstep plant and its chain stay busy)."""
+    for key, value in e2e_env.items():
+        monkeypatch.setenv(key, value)
+    assert can_isolate()
+    line = [straight_line(ORIGIN_DEG, length_m=300.0)]
+    good = SimRun(lines=line, duration_s=120.0, controller_file=kinematic_controller(tmp_path / "controller.yaml"),
+                  settle_s=20.0, wall_timeout_s=240.0)
+    bad = SimRun(lines=line, duration_s=120.0, controller_file=tmp_path / "no_such_controller.yaml", settle_s=20.0,
+                 wall_timeout_s=240.0)  # lqg_controller exits 2 at start: the run fails at once
+    with pytest.raises(GraphError, match="lqg_controller"):
+        run_jobs([SimJob(bad, tmp_path / "bad"), SimJob(good, tmp_path / "good")], params_dir=PARAMS,
+                 domain_id=int(e2e_env["ROS_DOMAIN_ID"]), processes=2)
+    assert (tmp_path / "good" / "plant_sim.log").exists()  # the run beside it had started its nodes
+    deadline = time.monotonic() + 60.0
+    while (left := _node_processes()):
+        assert time.monotonic() < deadline, f"node processes left running: {left}"
+        time.sleep(0.2)  # waiting for the worker's clean-up, a condition
+
+
+def _node_processes() -> list[str]:
+    out = subprocess.run(["pgrep", "-af", "lib/atlantis_(gnc|sim|can_bridge)/"], capture_output=True, text=True)
+    return out.stdout.split("\n")[:-1]

@@ -14,6 +14,11 @@ on a busy machine); only wall-clock figures change.
 
 Where a namespace cannot be made (not root, no `ip`), the runs go one after
 the other in this process.
+
+When a run fails, the pool is terminated (SIGTERM to each worker); a worker
+then unwinds as on any error, stopping its node processes, which have
+sessions of their own and would otherwise go on running (seen: a plant and
+its GNC chain busy for half an hour after a failed demo).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import ctypes
 import multiprocessing
 import os
 import shutil
+import signal
 import subprocess
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -49,7 +55,12 @@ def can_isolate() -> bool:
     return os.environ.get("ATLANTIS_NETNS") == "private" and os.geteuid() == 0 and shutil.which("ip") is not None
 
 
+def _unwind(signum: int, _frame: object) -> None:
+    raise SystemExit(128 + signum)  # through run_sim's clean-up: its node processes are stopped
+
+
 def _enter_private_namespace(worker_domains: multiprocessing.Queue) -> None:  # type: ignore[type-arg]
+    signal.signal(signal.SIGTERM, _unwind)
     libc = ctypes.CDLL(None, use_errno=True)
     if libc.unshare(CLONE_NEWNET) != 0:
         raise OSError(ctypes.get_errno(), "unshare(CLONE_NEWNET) failed: cannot isolate a parallel run")
