@@ -25,7 +25,7 @@ from rclpy.node import Node
 from atlantis_gnc.core.ilos import IlosDecision, IlosInput, IlosLoop, ilos_parameters_from_settings
 from atlantis_gnc.ros import (
     COMMAND_QOS,
-    LOSSLESS_QOS,
+    GNC_OUTPUT_QOS,
     ParameterSpec,
     declare_parameters,
     in_boat_namespace,
@@ -67,7 +67,7 @@ class IlosControllerNode(Node):
         self.loop = IlosLoop(params, turn_rudder_angle_rad=math.radians(p["turn_rudder_angle_deg"]),
                              cross_track_limit_m=p["cross_track_limit_m"])
         self.last_command: RudderCommand | None = None
-        self.command_pub = self.create_publisher(RudderCommand, "rudder/command", LOSSLESS_QOS)
+        self.command_pub = self.create_publisher(RudderCommand, "rudder/command", GNC_OUTPUT_QOS)
         self.create_subscription(TrackError, "track_error", self.on_track_error, COMMAND_QOS)
         self.get_logger().info(f"ILOS baseline: {params}")
 

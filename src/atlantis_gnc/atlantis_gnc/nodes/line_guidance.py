@@ -68,8 +68,8 @@ from atlantis_gnc.core.normalization import Normalization, SpeedNormalization
 from atlantis_gnc.core.pacing import FixPacer
 from atlantis_gnc.core.sample_sync import FixSynchronizer, SensorBuffer, StepInputs
 from atlantis_gnc.ros import (
+    GNC_OUTPUT_QOS,
     LATCHED_QOS,
-    LOSSLESS_QOS,
     SENSOR_STREAM_QOS,
     ParameterSpec,
     declare_parameters,
@@ -279,7 +279,7 @@ class LineGuidanceNode(Node):
         self.create_subscription(RudderAngle, "rudder/angle", self.on_rudder, SENSOR_STREAM_QOS, raw=True)
         self.create_subscription(Heading, "heading", self.on_heading, SENSOR_STREAM_QOS, raw=True)
         self.create_subscription(WaterSpeed, "water_speed", self.on_water_speed, SENSOR_STREAM_QOS, raw=True)
-        self.publisher = self.create_publisher(TrackError, "track_error", LOSSLESS_QOS)
+        self.publisher = self.create_publisher(TrackError, "track_error", GNC_OUTPUT_QOS)
         self.mission_pub = self.create_publisher(MissionMsg, "mission", LATCHED_QOS)
         if self.mission is not None:
             self.publish_mission(self.mission, 0)

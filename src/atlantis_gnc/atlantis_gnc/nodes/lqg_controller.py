@@ -47,7 +47,7 @@ from atlantis_gnc.core.innovation_gate import InnovationGate
 from atlantis_gnc.core.lqg import load_controller
 from atlantis_gnc.ros import (
     COMMAND_QOS,
-    LOSSLESS_QOS,
+    GNC_OUTPUT_QOS,
     ParameterSpec,
     declare_parameters,
     in_boat_namespace,
@@ -175,9 +175,9 @@ class LqgControllerNode(Node):
         self.last_failsafe = Failsafe.NONE
         self.gate_burst = 0
         self.deadline_missed = False
-        self.command_pub = self.create_publisher(RudderCommand, "rudder/command", LOSSLESS_QOS)
-        self.wing_pub = self.create_publisher(WingCommand, "wing/command", LOSSLESS_QOS)
-        self.state_pub = self.create_publisher(ControllerState, "controller/state", LOSSLESS_QOS)
+        self.command_pub = self.create_publisher(RudderCommand, "rudder/command", GNC_OUTPUT_QOS)
+        self.wing_pub = self.create_publisher(WingCommand, "wing/command", GNC_OUTPUT_QOS)
+        self.state_pub = self.create_publisher(ControllerState, "controller/state", GNC_OUTPUT_QOS)
         self.create_subscription(TrackError, "track_error", self.on_track_error, COMMAND_QOS)
         self.deadline_timer = self.create_timer(self.timeout_ns / 1e9, self.on_deadline)
         self.get_logger().info(

@@ -5,7 +5,7 @@ Only this subpackage and the node modules import rclpy; the cores never do.
 
 from .names import BOAT_NAMESPACE, boat_topic, in_boat_namespace
 from .params import ParameterError, ParameterSpec, declare_parameters
-from .qos import COMMAND_QOS, LATCHED_QOS, LOSSLESS_QOS, SENSOR_QOS, SENSOR_STREAM_QOS
+from .qos import COMMAND_QOS, GNC_OUTPUT_QOS, LATCHED_QOS, LOSSLESS_QOS, SENSOR_QOS, SENSOR_STREAM_QOS
 from .spin import run_node, run_nodes
 from .stamps import ns_to_stamp, stamp_to_ns
 
@@ -17,6 +17,7 @@ __all__ = [
     "ParameterError",
     "declare_parameters",
     "COMMAND_QOS",
+    "GNC_OUTPUT_QOS",
     "LATCHED_QOS",
     "SENSOR_QOS",
     "SENSOR_STREAM_QOS",

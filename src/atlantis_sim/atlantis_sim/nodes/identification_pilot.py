@@ -20,7 +20,15 @@ from typing import Any
 
 from rclpy.node import Node
 
-from atlantis_gnc.ros import COMMAND_QOS, ParameterSpec, declare_parameters, in_boat_namespace, run_node, stamp_to_ns
+from atlantis_gnc.ros import (
+    COMMAND_QOS,
+    GNC_OUTPUT_QOS,
+    ParameterSpec,
+    declare_parameters,
+    in_boat_namespace,
+    run_node,
+    stamp_to_ns,
+)
 from atlantis_gnc.ros.params import with_read_only_reason
 from atlantis_msgs.msg import RudderCommand, TrackError
 from atlantis_sim.core.pilot import IdentificationPilot, PilotParameters
@@ -52,7 +60,7 @@ class IdentificationPilotNode(Node):
             azimuth_excursion_rad=math.radians(p["azimuth_excursion_deg"]),
             turn_rudder_angle_rad=math.radians(p["turn_rudder_angle_deg"]), gnc_period_s=p["gnc_period_s"], seed=p["seed"],
         ))
-        self.command_pub = self.create_publisher(RudderCommand, "rudder/command", COMMAND_QOS)
+        self.command_pub = self.create_publisher(RudderCommand, "rudder/command", GNC_OUTPUT_QOS)
         self.create_subscription(TrackError, "track_error", self.on_track_error, COMMAND_QOS)
 
     def on_track_error(self, msg: TrackError) -> None:

@@ -26,7 +26,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from atlantis_gnc.core.guidance import GeoLine
-from atlantis_gnc.ros import BOAT_NAMESPACE, LOSSLESS_QOS, stamp_to_ns
+from atlantis_gnc.ros import BOAT_NAMESPACE, GNC_OUTPUT_QOS, LOSSLESS_QOS, stamp_to_ns
 from atlantis_msgs.msg import ControllerState, RudderCommand, TrackError, TrueState
 from atlantis_sim.core.scoring import ScoringWindow, TrackSample, TruthSample, in_windows, scoring_windows
 
@@ -116,9 +116,9 @@ class RunMonitor(Node):
         self.states: list[tuple[float, int]] = []
         self.diagnostics: list[DiagnosticEvent] = []
         self.create_subscription(Clock, clock_topic, self.on_clock, 10)
-        self.create_subscription(TrackError, "track_error", self.on_track_error, LOSSLESS_QOS)
-        self.create_subscription(RudderCommand, "rudder/command", self.on_command, LOSSLESS_QOS)
-        self.create_subscription(ControllerState, "controller/state", self.on_state, LOSSLESS_QOS)
+        self.create_subscription(TrackError, "track_error", self.on_track_error, GNC_OUTPUT_QOS)
+        self.create_subscription(RudderCommand, "rudder/command", self.on_command, GNC_OUTPUT_QOS)
+        self.create_subscription(ControllerState, "controller/state", self.on_state, GNC_OUTPUT_QOS)
         self.create_subscription(DiagnosticArray, diagnostics_topic, self.on_diagnostics, LOSSLESS_QOS)
         # The simulator starts once it sees the true-state subscription matched (start_after_truth_subscribers).
         # That subscription is made only when the ones in `matched_before_start` have matched their publishers,
