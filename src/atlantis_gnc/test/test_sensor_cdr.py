@@ -27,6 +27,13 @@ def message(msg_type, fields, stamp_ns, frame_id, values):
     return msg
 
 
+def random_sample(rng, count):
+    """`count` float64 values over 16 decades, a fifth of them special (NaN, inf, -0.0...), and a stamp (ns)."""
+    values = [float(rng.normal(scale=10.0 ** rng.integers(-8, 8))) if rng.random() < 0.8
+              else SPECIAL[int(rng.integers(len(SPECIAL)))] for _ in range(count)]
+    return values, int(rng.integers(0, 2**31 - 1)) * 1_000_000_000 + int(rng.integers(0, 1_000_000_000))
+
+
 @pytest.mark.parametrize("msg_type", list(READERS))
 def test_stamp_and_fields_are_rclpys_bit_for_bit_for_every_frame_id_length(msg_type):
     fields = READERS[msg_type]
@@ -34,9 +41,7 @@ def test_stamp_and_fields_are_rclpys_bit_for_bit_for_every_frame_id_length(msg_t
     rng = np.random.default_rng(7)
     for k in range(300):
         frame_id = "x" * (k % 19)  # every padding before the doubles
-        values = [float(rng.normal(scale=10.0 ** rng.integers(-8, 8))) if rng.random() < 0.8
-                  else SPECIAL[int(rng.integers(len(SPECIAL)))] for _ in fields]
-        stamp_ns = int(rng.integers(0, 2**31 - 1)) * 1_000_000_000 + int(rng.integers(0, 1_000_000_000))
+        values, stamp_ns = random_sample(rng, len(fields))
         stamp, got = reader.read(serialize_message(message(msg_type, fields, stamp_ns, frame_id, values)))
         assert stamp == stamp_ns and bits(got) == bits(values)
 
@@ -72,9 +77,7 @@ def test_written_bytes_are_rclpys_and_read_back(msg_type):
     rng = np.random.default_rng(11)
     for k in range(300):
         frame_id = ("base_link", "rudder", "", "masthead", "wing")[k % 5] + "é" * (k % 3)  # lengths mod 8, and UTF-8
-        values = [float(rng.normal(scale=10.0 ** rng.integers(-8, 8))) if rng.random() < 0.8
-                  else SPECIAL[int(rng.integers(len(SPECIAL)))] for _ in fields]
-        stamp_ns = int(rng.integers(0, 2**31 - 1)) * 1_000_000_000 + int(rng.integers(0, 1_000_000_000))
+        values, stamp_ns = random_sample(rng, len(fields))
         raw = codec.write(stamp_ns, frame_id, values)
         ref = bytes(serialize_message(message(msg_type, fields, stamp_ns, frame_id, values)))
         end_of_id = 16 + len(frame_id.encode()) + 1
