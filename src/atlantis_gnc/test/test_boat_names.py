@@ -6,7 +6,7 @@ import pytest
 
 from atlantis_gnc.core.boat_names import BOAT_NAMESPACE, boat_topic, namespace_of, namespaces_with
 from atlantis_gnc.core.errors import NamespaceError
-from atlantis_gnc.ros.names import boat_sim_remaps, in_boat_namespace
+from atlantis_gnc.ros.names import boat_sim_remaps, boat_sim_topic, in_boat_namespace
 
 
 @pytest.mark.parametrize(("name", "expected"), [("boat1", "/boat1"), ("/boat1/", "/boat1"), ("fleet/b_2", "/fleet/b_2"),
@@ -42,3 +42,4 @@ def test_nodes_default_to_the_boat_namespace_unless_given_one():
 def test_a_simulated_boat_outside_the_default_namespace_gets_its_own_clock_and_diagnostics():
     assert boat_sim_remaps("atlantis") == boat_sim_remaps("/atlantis/") == []
     assert boat_sim_remaps("boat1") == ["/clock:=/boat1/clock", "/diagnostics:=/boat1/diagnostics"]
+    assert boat_sim_topic("atlantis", "/clock") == "/clock" and boat_sim_topic("boat1", "/clock") == "/boat1/clock"

@@ -32,7 +32,7 @@ from atlantis_gnc.core.lqg import ControllerKind, design_controller, save_contro
 from atlantis_gnc.graph import NEVER, GraphError, NodeGraph, NodeSpec, RestartPolicy, node_graph
 from atlantis_gnc.nodes.foxglove_bridge import LIVE_VIEW_SUBSCRIPTIONS, live_view_nodes
 from atlantis_gnc.nodes.foxglove_bridge import PARAMETERS as FOXGLOVE_PARAMETERS
-from atlantis_gnc.ros.names import BOAT_NAMESPACE, boat_sim_remaps, boat_topic, namespace_of
+from atlantis_gnc.ros.names import BOAT_NAMESPACE, boat_sim_remaps, boat_sim_topic, boat_topic, namespace_of
 from atlantis_sim.core.scoring import CrossTrackScore, score
 from atlantis_sim.nodes.run_monitor import RunMonitor, RunSamples
 
@@ -193,6 +193,7 @@ def run_boats(runs: Sequence[SimRun], *, params_dir: Path, log_dir: Path,
     base = int(env.get("ROS_DOMAIN_ID", "0")) if domain_id is None else domain_id
     env["ROS_DOMAIN_ID"] = str(run_domain(base))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    wall_timeout_s = max(run.wall_timeout_s for run in runs)
     context = Context()
     rclpy.init(context=context, domain_id=int(env.get("ROS_DOMAIN_ID", "0")))
     started = time.monotonic()
@@ -212,10 +213,10 @@ def run_boats(runs: Sequence[SimRun], *, params_dir: Path, log_dir: Path,
                 executor.spin_once(timeout_sec=0.05)
                 now = time.monotonic()
                 graph.supervise(now)
-                if now - started > max(run.wall_timeout_s for run in runs):
+                if now - started > wall_timeout_s:
                     reached = ", ".join(f"{b.monitor.sim_time_s:.1f} s of {b.run.duration_s} s" for b in boats)
-                    raise GraphError(f"the run reached only {reached} sim time in "
-                                     f"{max(run.wall_timeout_s for run in runs)} s wall time; node logs in {log_dir}")
+                    raise GraphError(f"the run reached only {reached} sim time in {wall_timeout_s} s wall time; "
+                                     f"node logs in {log_dir}")
             steady = []
             for boat in boats:
                 boat.sim_s = boat.monitor.end_s(boat.run.duration_s, stop_when_done=boat.run.stop_when_done)
@@ -259,19 +260,15 @@ def _start_boat(graph: NodeGraph, run: SimRun, index: int, params_dir: Path, con
     """Start one boat's processes in `graph` and build its monitor (in `context`)."""
     ns = namespace_of(run.namespace)
     remaps = boat_sim_remaps(ns)
-    default_ns = ns == "/" + BOAT_NAMESPACE
-    prefix = "" if default_ns else ns.strip("/").replace("/", ".") + "."
+    prefix = "" if ns == namespace_of(BOAT_NAMESPACE) else ns.strip("/").replace("/", ".") + "."
     one_process = run.can_interface == "virtual"  # a virtual bus does not cross processes: sim_with_bridge
     can = {"interface": run.can_interface, "channel": run.can_channel}
     origin = {"origin_latitude_deg": run.lines[0].start_latitude_deg, "origin_longitude_deg": run.lines[0].start_longitude_deg}
     sim = params_dir / SIM_OVERLAY  # use_sim_time and the simulated bus, as a user starting the graph by hand gives it
-    remapped = dict(rule.split(":=") for rule in remaps)
-    chain = [boat_topic(ns, "track_error"), boat_topic(ns, "rudder/command")]
-    if not one_process:
-        chain.append(remapped.get("/diagnostics", "/diagnostics"))
+    diagnostics = boat_sim_topic(ns, "/diagnostics")
+    chain = [boat_topic(ns, "track_error"), boat_topic(ns, "rudder/command")] + ([] if one_process else [diagnostics])
     monitor = RunMonitor(list(run.lines), settle_s=run.settle_s, matched_before_start=chain, context=context,
-                         namespace=ns, clock_topic=remapped.get("/clock", "/clock"),
-                         diagnostics_topic=remapped.get("/diagnostics", "/diagnostics"))
+                         namespace=ns, clock_topic=boat_sim_topic(ns, "/clock"), diagnostics_topic=diagnostics)
     boat = _Boat(run, monitor, prefix)
 
     def start(spec: NodeSpec, policy: RestartPolicy | None = None) -> None:

@@ -14,7 +14,8 @@ from typing import Any
 
 from atlantis_gnc.core.boat_names import BOAT_NAMESPACE, NamespaceError, boat_topic, namespace_of
 
-__all__ = ["BOAT_NAMESPACE", "NamespaceError", "boat_topic", "namespace_of", "in_boat_namespace", "boat_sim_remaps"]
+__all__ = ["BOAT_NAMESPACE", "NamespaceError", "boat_topic", "namespace_of", "in_boat_namespace", "boat_sim_remaps", "boat_sim_topic",
+           "SIM_GLOBAL_TOPICS"]
 
 
 def in_boat_namespace(node_options: Mapping[str, Any]) -> dict[str, Any]:
@@ -24,11 +25,20 @@ def in_boat_namespace(node_options: Mapping[str, Any]) -> dict[str, Any]:
     return options
 
 
-def boat_sim_remaps(namespace: str) -> list[str]:
-    """The remap rules (`from:=to`) every node of a simulated boat gets: none in the default namespace; elsewhere
-    its own /clock and /diagnostics (`/boat1/clock`): each simulated boat runs on its own lockstep sim time, and the
-    diagnostics it is scored on are stamped on that time. A real boat needs none (wall time)."""
+SIM_GLOBAL_TOPICS = ("/clock", "/diagnostics")
+"""The global topics a simulated boat outside the default namespace has of its own (:func:`boat_sim_topic`)."""
+
+
+def boat_sim_topic(namespace: str, name: str) -> str:
+    """Where a simulated boat in `namespace` has the global topic `name` (one of :data:`SIM_GLOBAL_TOPICS`): the
+    topic itself in the default namespace, elsewhere the boat's own (`/boat1/clock`): each simulated boat runs on
+    its own lockstep sim time, and the diagnostics it is scored on are stamped on that time."""
     ns = namespace_of(namespace)
-    if ns == "/" + BOAT_NAMESPACE:
-        return []
-    return [f"/clock:={ns}/clock", f"/diagnostics:={ns}/diagnostics"]
+    return name if ns == namespace_of(BOAT_NAMESPACE) else f"{ns}{name}"
+
+
+def boat_sim_remaps(namespace: str) -> list[str]:
+    """The remap rules (`from:=to`) every node of a simulated boat gets (:func:`boat_sim_topic`): none in the
+    default namespace. A real boat needs none (wall time)."""
+    return [f"{name}:={boat_sim_topic(namespace, name)}" for name in SIM_GLOBAL_TOPICS
+            if boat_sim_topic(namespace, name) != name]
