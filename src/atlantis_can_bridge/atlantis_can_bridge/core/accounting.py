@@ -19,7 +19,7 @@ import math
 from .command_frames import checksum_bytes_by_id, checksum_ok
 from .dbc import CanCodec, DecodedFrame
 from .errors import FrameLengthError, SignalRangeError, UnknownFrameError
-from .monitor import STALE_CYCLES, BusMonitor, ModuleMonitor
+from .monitor import STALE_CYCLES, BusMonitor, ModuleHealth, ModuleMonitor
 
 __all__ = ["FrameAccountant", "SELF_MODULE", "CLOCK_MODULE", "HEARTBEAT_PREFIX", "BUS_TIME"]
 
@@ -57,6 +57,18 @@ class FrameAccountant:
                                 else STALE_CYCLES * codec.cycle_time_s(f"{HEARTBEAT_PREFIX}{name}"))
             for name in sorted(rate)
         }
+
+    def healths(self, now_s: float) -> list[ModuleHealth]:
+        """Each module's health at `now_s`, in name order."""
+        return [module.health(now_s) for module in self.modules.values()]
+
+    def bus_counts(self) -> dict[str, int]:
+        """The bus's counts for its diagnostics: frames, unknown ids, frames with our own ids and their errors (in
+        total and by kind)."""
+        b = self.bus
+        return dict(frames=b.frames, unknown_ids=b.unknown_ids, own_id_frames=b.own_id_frames,
+                    own_id_errors=sum(b.own_id_errors.values()),
+                    **{f"own_id_errors_{k}": v for k, v in sorted(b.own_id_errors.items())})
 
     def error_frame(self) -> None:
         """An error frame: counted among the bus's frames (the link counts what it says)."""

@@ -10,8 +10,9 @@ Threading contract
 ------------------
 - :meth:`BusSession.start` starts the receive thread (once). That thread
   alone calls `on_frame`, in the order the frames came, and `on_death`.
-- :meth:`BusSession.ensure_bus` and :meth:`BusSession.lost` may be called
-  from any thread (the executor sends, the receive thread receives).
+- :meth:`BusSession.ensure_bus`, :meth:`BusSession.send`,
+  :meth:`BusSession.handler_failed` and :meth:`BusSession.lost` may be
+  called from any thread (the executor sends, the receive thread receives).
   `lock` guards the handle: opening and closing are serialized, and a
   caller holding an open bus keeps using it without the lock (a bus closed
   meanwhile fails its call, which is counted as any failure).
@@ -29,13 +30,29 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
+import can
+
+from .diagnostics import LinkSnapshot
 from .link import BusLink, LinkAction
 
-__all__ = ["BusSession", "ReportLevel"]
+__all__ = ["BusSession", "BusWrapper", "ReportLevel"]
 
 ReportLevel = Literal["debug", "info", "warning", "error"]
+
+
+class BusWrapper(Protocol):
+    """What a test executable wraps the opened bus in (its `wrap` is the session's `wrap`)."""
+
+    def wrap(self, bus: Any) -> Any:
+        """The bus the bridge uses in place of `bus` (same recv/send/shutdown)."""
+
+    def describe(self) -> str:
+        """One phrase for the start-up log line."""
+
+    def values(self) -> dict[str, object]:
+        """Extra key/values of the bus diagnostics."""
 
 
 class BusSession:
@@ -102,6 +119,44 @@ class BusSession:
             else:  # the loss's line said it; the back-off reset will say the episode is over
                 self.report("debug", f"{self.describe}: {line}")
             return self.bus
+
+    def send(self, name: str, frame_id: int, data: bytes, *, timeout_s: float) -> bool:
+        """Send one standard-id frame (`name` for the counts and lines), waiting at most `timeout_s`; False when it
+        did not go out: no open bus (`send_bus_closed`), or a failed send, counted and judged by the link (the bus is
+        reopened only when it says the interface is down)."""
+        bus = self.ensure_bus()
+        if bus is None:
+            with self.link_lock:
+                self.link.counts["send_bus_closed"] += 1
+            return False
+        try:
+            bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False), timeout=timeout_s)
+        except Exception as exc:  # noqa: BLE001 (a failed send never takes the receive side down)
+            with self.link_lock:
+                verdict = self.link.send_error(self.clock(), exc, name)
+                consecutive = self.link.consecutive_send_down
+            if verdict.log:
+                self.report("error", verdict.log)
+            if verdict.action is LinkAction.REOPEN:
+                self.lost(f"send failed {consecutive} times in a row with the interface down ({exc})")
+            return False
+        with self.link_lock:
+            self.link.sent(self.clock())
+        return True
+
+    def handler_failed(self, exc: BaseException, where: str) -> None:
+        """An exception in the owner's handling (`where`: what it was doing), counted by the link; said the first
+        time of its kind."""
+        with self.link_lock:
+            line = self.link.handler_error(exc, where)
+        if line:
+            self.report("error", line)
+
+    def link_snapshot(self) -> LinkSnapshot:
+        """The link now, taken under its lock (for the diagnostics)."""
+        with self.link_lock:
+            link = self.link
+            return LinkSnapshot(dict(link.counts), link.state, link.step, link.last_error, link.bus_off_for_s(self.clock()))
 
     def lost(self, reason: str) -> None:
         """Close the bus; the link schedules the reopening (one line per back-off step)."""
