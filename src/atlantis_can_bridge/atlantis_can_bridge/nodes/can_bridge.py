@@ -1,48 +1,39 @@
 """can_bridge: the only node that touches the CAN bus.
 
-Publishes   gps/fix (sensor_msgs/NavSatFix), gps/velocity
+Publishes   gps/fix (sensor_msgs/NavSatFix), once its epoch's GPS_Velocity
+            frame (the fix status) has come (`core.gps_fix`), gps/velocity
             (geometry_msgs/TwistStamped, ENU), heading, rudder/angle,
-            water_speed, wind/apparent, wing/tail (atlantis_msgs), each
-            stamped with its frame's time (`stamp_source`,
-            `core.bridge_clock`); a NavSatFix once its epoch's GPS_Velocity
-            frame (which carries the fix status) has come, with that status
-            (`core.gps_fix`); /diagnostics (diagnostic_msgs/DiagnosticArray):
-            per module, the bus link and the rudder and wing command gates
-            (`core.diagnostics`).
-Subscribes  rudder/command (RudderCommand), wing/command (WingCommand):
-            checked and sent as the DBC's RudderCommand and WingCommand
-            frames; the command deadline (`command_timeout_s`: MODE_SAFE frames
-            at the centring rate of the latest measured angle, every command
-            cycle), the feather deadline (`command_loss_feather_s`) and the
-            wing's 1 s cycle as `core.bridge_step.BridgeStep` decides.
+            water_speed, wind/apparent, wing/tail (atlantis_msgs), each stamped
+            with its frame's time (`stamp_source`: `core.bridge_clock`);
+            /diagnostics: modules, bus link, rudder and wing gates
+            (`core.diagnostics`)
+Subscribes  rudder/command, wing/command: checked and sent as the DBC's
+            RudderCommand and WingCommand frames; the command deadline
+            (MODE_SAFE at the centring rate), the feather deadline and the
+            wing's cycle as `core.bridge_step.BridgeStep` decides
 Namespace   the names above but /clock and /diagnostics (global, as ROS has them)
             are relative: in the boat's namespace, /atlantis by default
             (`-r __ns:=/boat1` moves them; atlantis_ros.names)
 
-Every decision is a core's, testable without ROS: the bus session
-(`core.session.BusSession`, its threading contract in its docstring) holds
-the bus, reopens it and runs the receive thread, which hands each frame to
-`core.intake.FrameIntake` (link, stamp, accounting) and publishes what comes
-back; the executor thread hands commands and timer events, with one reading
-of the clocks (`core.bridge_clock.BridgeTime`), to
-`core.bridge_step.BridgeStep`, which sends frames through
-`core.transmit.Transmitter` and moves this node's timers through
-:class:`_Timers`. This node declares the parameters
-(`can_bridge_parameters`), converts messages and says what the cores report.
-Every exception in either path is caught, counted and logged the first time;
-a receive thread that dies anyway (a BaseException) makes the node report
-ERROR and exit non-zero. The GIL switch interval is the executables' main()'s
-(:func:`bridge_switch_interval`).
+Every decision is a core's: the bus session (`core.session.BusSession`, its
+threading contract in its docstring) opens and reopens the bus and runs the
+receive thread, which gives each frame to `core.intake.FrameIntake` (link,
+stamp, accounting) and publishes what comes back; the executor gives each
+command and timer event, with one reading of the clocks
+(`core.bridge_clock.BridgeTime`), to `core.bridge_step.BridgeStep`, which
+sends through `core.transmit.Transmitter` and moves the timers here. This
+node declares the parameters (`can_bridge_parameters`), converts messages
+(`can_bridge_messages`) and logs what the cores say. A receive thread that
+dies (a BaseException) makes it report ERROR and exit non-zero.
 """
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import sys
 import threading
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from operator import attrgetter
 from typing import Any, ClassVar
 
@@ -70,15 +61,16 @@ from atlantis_msgs.msg import RudderAngle, RudderCommand, WingCommand
 from atlantis_ros.names import in_boat_namespace
 from atlantis_ros.params import ParameterSpec, declare_parameters
 from atlantis_ros.qos import COMMAND_QOS, SENSOR_QOS, SENSOR_STREAM_QOS
-from atlantis_ros.sensor_cdr import StampedFloats
 from atlantis_ros.spin import run_node
 from atlantis_ros.stamps import stamp_to_ns
 
+from .bridge_process import GIL_SWITCH_INTERVAL_S, bridge_switch_interval
 from .can_bridge_messages import (
     GPS_FIX_STATUS,
     SENSOR_TOPICS,
     SensorTopic,
     fix_message,
+    sensor_writer,
     status_message,
     velocity_message,
 )
@@ -87,12 +79,8 @@ from .can_bridge_parameters import PARAMETERS
 __all__ = ["CanBridgeNode", "BusWrapper", "main", "run_bridge", "bridge_switch_interval", "GIL_SWITCH_INTERVAL_S", "PARAMETERS",
            "GPS_FIX_STATUS", "SENSOR_TOPICS"]
 
-GIL_SWITCH_INTERVAL_S = 0.0005
-"""The GIL switch interval of a bridge process, s (:func:`bridge_switch_interval`)."""
-
-
 class _Timers:
-    """BridgeStep's :class:`~atlantis_can_bridge.core.bridge_step.TimerPort` over the node's rclpy timers."""
+    """BridgeStep's TimerPort (core.bridge_step) over the node's rclpy timers."""
 
     def __init__(self, timers: Mapping[BridgeTimer, Timer]) -> None:
         self.timers = timers
@@ -123,7 +111,8 @@ class CanBridgeNode(Node):
         self.bus_wrapper = self.make_bus_wrapper(p)
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self.bus_time_stamps = uses_bus_time(p["stamp_source"], use_sim_time=self.use_sim_time)
-        self.gps_fixes = GpsFixAssembler(epoch_ns=round(0.5 * self.codec.cycle_time_s("GPS_Position") * 1e9))  # same epoch: within half a cycle
+        # same epoch: within half a cycle
+        self.gps_fixes = GpsFixAssembler(epoch_ns=round(0.5 * self.codec.cycle_time_s("GPS_Position") * 1e9))
         self.command_cycle_s = self.codec.cycle_time_s(RUDDER_COMMAND)
         self.transmitter = Transmitter(send=lambda name, frame_id, data: self.session.send(
             name, frame_id, data, timeout_s=self.p["send_timeout_s"]),
@@ -176,8 +165,6 @@ class CanBridgeNode(Node):
         """What wraps the bus once it is opened, from the declared parameters `p`: nothing here (the test
         executable can_bridge_fault_rig injects faults this way). Called before the bus is first opened."""
         return None
-
-    # --- what tests and tools read of the cores ----------------------------
 
     # What tests and tools read of the cores.
     gate = property(attrgetter("step.gate"))  # core.command_gate.RudderCommandGate
@@ -249,18 +236,14 @@ class CanBridgeNode(Node):
         self.fix_pub.publish(fix_message(gps, position_std_m=self.p["gps_position_std_m"]))
 
     def publisher_for(self, spec: SensorTopic) -> Callable[[DecodedFrame, int], None]:
-        """Handler of a frame whose signals map one to one onto a message's fields."""
+        """Handler of a frame whose signals map one to one onto a message's fields (published as CDR bytes)."""
         publisher = self.create_publisher(spec.msg_type, spec.topic, SENSOR_STREAM_QOS if spec.steered_by else SENSOR_QOS)
-        record = spec.msg_type is RudderAngle  # the centring law's input
-        # Header + float64 fields: published as the bytes rclpy would serialize, without building the message
-        # (atlantis_ros.sensor_cdr; most of a publish's cost at 100 Hz)
-        cdr = StampedFloats(spec.msg_type, tuple(spec.fields))
-        signals = tuple(spec.fields.values())
+        write, angles = sensor_writer(spec), self.step.rudder_angles if spec.msg_type is RudderAngle else None
 
         def publish(frame: DecodedFrame, stamp_ns: int) -> None:
-            if record:
-                self.step.rudder_angles.add(stamp_ns / 1e9, frame.signals["angle_rad"])
-            publisher.publish(cdr.write(stamp_ns, spec.frame_id, [frame.signals[s] for s in signals]))
+            if angles is not None:  # the centring law's input
+                angles.add(stamp_ns / 1e9, frame.signals["angle_rad"])
+            publisher.publish(write(frame, stamp_ns))
 
         return publish
 
@@ -320,22 +303,6 @@ class CanBridgeNode(Node):
 def main(args: list[str] | None = None) -> int:
     """Run the bridge; exit 1 when its receive thread died (the node stops itself, sending its safe commands)."""
     return run_bridge(CanBridgeNode, args)
-
-
-@contextlib.contextmanager
-def bridge_switch_interval() -> Iterator[None]:
-    """The process's GIL switch interval at the bridge's (`sys.setswitchinterval`) while in the block, then restored.
-
-    The receive thread and the executor share the GIL: with Python's default 5 ms interval a command waits up to
-    that long behind a burst of frames; at 0.5 ms the executor gets it within a frame or two. A process-wide
-    setting, so it is made by the executables' main() (:func:`run_bridge`, sim_with_bridge), never by the node.
-    """
-    previous = sys.getswitchinterval()
-    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-    try:
-        yield
-    finally:
-        sys.setswitchinterval(previous)
 
 
 def run_bridge(node_class: type[CanBridgeNode], args: list[str] | None = None) -> int:

@@ -12,6 +12,7 @@ its own conversions (the fix waits for its epoch's status: `core.gps_fix`):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,9 +24,10 @@ from atlantis_can_bridge.core.dbc import DecodedFrame
 from atlantis_can_bridge.core.diagnostics import StatusReport
 from atlantis_can_bridge.core.gps_fix import GpsFix
 from atlantis_msgs.msg import ApparentWind, Heading, RudderAngle, WaterSpeed, WingTail
+from atlantis_ros.sensor_cdr import StampedFloats
 from atlantis_ros.stamps import ns_to_stamp
 
-__all__ = ["GPS_FIX_STATUS", "SensorTopic", "SENSOR_TOPICS", "fix_message", "velocity_message", "status_message"]
+__all__ = ["GPS_FIX_STATUS", "SensorTopic", "SENSOR_TOPICS", "sensor_writer", "fix_message", "velocity_message", "status_message"]
 
 GPS_FIX_STATUS = {0: NavSatStatus.STATUS_NO_FIX, 1: NavSatStatus.STATUS_FIX, 2: NavSatStatus.STATUS_GBAS_FIX,
                   3: NavSatStatus.STATUS_GBAS_FIX}
@@ -52,6 +54,18 @@ SENSOR_TOPICS = {
     "WingTail": SensorTopic("wing/tail", WingTail, "wing", {"tail_angle_rad": "tail_angle_rad"}, steered_by=False),
 }
 """The sensor frames that map one to one onto our messages (GPS has its own handlers)."""
+
+
+def sensor_writer(spec: SensorTopic) -> Callable[[DecodedFrame, int], bytes]:
+    """(frame, stamp ns) -> the serialized message of `spec`: a header and float64 fields, written as the bytes
+    rclpy would serialize without building the message (atlantis_ros.sensor_cdr; most of a publish's cost at 100 Hz)."""
+    cdr = StampedFloats(spec.msg_type, tuple(spec.fields))
+    signals = tuple(spec.fields.values())
+
+    def write(frame: DecodedFrame, stamp_ns: int) -> bytes:
+        return cdr.write(stamp_ns, spec.frame_id, [frame.signals[s] for s in signals])
+
+    return write
 
 
 def fix_message(gps: GpsFix, *, position_std_m: float) -> NavSatFix:
