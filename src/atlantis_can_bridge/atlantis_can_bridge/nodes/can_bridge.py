@@ -29,9 +29,6 @@ dies (a BaseException) makes it report ERROR and exit non-zero.
 
 from __future__ import annotations
 
-import os
-import signal
-import sys
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from operator import attrgetter
@@ -61,23 +58,16 @@ from atlantis_msgs.msg import RudderAngle, RudderCommand, WingCommand
 from atlantis_ros.names import in_boat_namespace
 from atlantis_ros.params import ParameterSpec, declare_parameters
 from atlantis_ros.qos import COMMAND_QOS, SENSOR_QOS, SENSOR_STREAM_QOS
-from atlantis_ros.spin import run_node
 from atlantis_ros.stamps import stamp_to_ns
 
-from .bridge_process import GIL_SWITCH_INTERVAL_S, bridge_switch_interval
-from .can_bridge_messages import (
-    GPS_FIX_STATUS,
-    SENSOR_TOPICS,
-    SensorTopic,
-    fix_message,
-    sensor_writer,
-    status_message,
-    velocity_message,
-)
+from . import can_bridge_messages as messages
+from .bridge_process import GIL_SWITCH_INTERVAL_S, bridge_switch_interval, run_bridge
+from .can_bridge_messages import GPS_FIX_STATUS, SENSOR_TOPICS, SensorTopic
 from .can_bridge_parameters import PARAMETERS
 
 __all__ = ["CanBridgeNode", "BusWrapper", "main", "run_bridge", "bridge_switch_interval", "GIL_SWITCH_INTERVAL_S", "PARAMETERS",
            "GPS_FIX_STATUS", "SENSOR_TOPICS"]
+
 
 class _Timers:
     """BridgeStep's TimerPort (core.bridge_step) over the node's rclpy timers."""
@@ -230,15 +220,15 @@ class CanBridgeNode(Node):
         fix = self.gps_fixes.velocity(stamp_ns, int(frame.signals["fix_status"]))
         if fix is not None:
             self.publish_fix(fix)
-        self.velocity_pub.publish(velocity_message(frame, stamp_ns))
+        self.velocity_pub.publish(messages.velocity_message(frame, stamp_ns))
 
     def publish_fix(self, gps: GpsFix) -> None:
-        self.fix_pub.publish(fix_message(gps, position_std_m=self.p["gps_position_std_m"]))
+        self.fix_pub.publish(messages.fix_message(gps, position_std_m=self.p["gps_position_std_m"]))
 
     def publisher_for(self, spec: SensorTopic) -> Callable[[DecodedFrame, int], None]:
         """Handler of a frame whose signals map one to one onto a message's fields (published as CDR bytes)."""
         publisher = self.create_publisher(spec.msg_type, spec.topic, SENSOR_STREAM_QOS if spec.steered_by else SENSOR_QOS)
-        write, angles = sensor_writer(spec), self.step.rudder_angles if spec.msg_type is RudderAngle else None
+        write, angles = messages.sensor_writer(spec), self.step.rudder_angles if spec.msg_type is RudderAngle else None
 
         def publish(frame: DecodedFrame, stamp_ns: int) -> None:
             if angles is not None:  # the centring law's input
@@ -288,7 +278,7 @@ class CanBridgeNode(Node):
             frames_before_bus_time=self.intake.frames_before_bus_time,
             extra=self.bus_wrapper.values() if self.bus_wrapper is not None else None)
         reports = [*map(module_report, healths), bus, self.step.rudder_report(now_s), self.step.wing_report()]
-        array.status = [status_message(r) for r in reports]
+        array.status = [messages.status_message(r) for r in reports]
         self.diagnostics_pub.publish(array)
 
     def on_shutdown(self) -> None:
@@ -303,23 +293,6 @@ class CanBridgeNode(Node):
 def main(args: list[str] | None = None) -> int:
     """Run the bridge; exit 1 when its receive thread died (the node stops itself, sending its safe commands)."""
     return run_bridge(CanBridgeNode, args)
-
-
-def run_bridge(node_class: type[CanBridgeNode], args: list[str] | None = None) -> int:
-    """Run one bridge of `node_class` (can_bridge, or the test executable's subclass); see :func:`main`."""
-    made: list[CanBridgeNode] = []
-
-    def factory() -> CanBridgeNode:
-        node = node_class(on_fatal=lambda: os.kill(os.getpid(), signal.SIGTERM))  # run_node's clean stop
-        made.append(node)
-        return node
-
-    with bridge_switch_interval():
-        code = run_node(factory, args)
-    if code == 0 and made and made[0].fatal:
-        print(f"error: {made[0].fatal}", file=sys.stderr, flush=True)
-        return 1
-    return code
 
 
 if __name__ == "__main__":
