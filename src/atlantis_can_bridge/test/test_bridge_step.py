@@ -321,3 +321,17 @@ def test_the_centring_law_must_not_overshoot_in_a_command_cycle():
     assert centring_law(p, 0.2) == LAW
     with pytest.raises(ValueError, match="centre_time_constant_s must be at least the command cycle"):
         centring_law({**p, "centre_time_constant_s": 0.1}, 0.2)
+
+
+def test_no_core_module_imports_rclpy():
+    import pkgutil
+    import subprocess
+    import sys
+
+    import atlantis_can_bridge.core as core
+
+    modules = [m.name for m in pkgutil.iter_modules(core.__path__)]
+    assert {"bridge_step", "bridge_clock", "intake", "transmit", "session"} <= set(modules)
+    code = "import sys; " + "; ".join(f"import atlantis_can_bridge.core.{m}" for m in modules) + "; print('rclpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
