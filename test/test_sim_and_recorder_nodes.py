@@ -123,7 +123,7 @@ def test_in_lockstep_the_plant_waits_for_the_command_that_answers_each_paced_fix
     gnc = Commander(bus)
     try:
         spin_until(executor, lambda: node.blocking_fix() is not None)
-        assert node.blocking_fix()[0] == 0.0 and node.time_s == pytest.approx(0.02)  # the fix at 0 s, plus the latency
+        assert node.blocking_fix().answer_s == 0.0 and node.time_s == pytest.approx(0.02)  # the fix at 0 s, plus the latency
         for _ in range(50):
             executor.spin_once(timeout_sec=0.0)
         assert node.time_s == pytest.approx(0.02)  # however long it waits, sim time does not move on
@@ -131,13 +131,13 @@ def test_in_lockstep_the_plant_waits_for_the_command_that_answers_each_paced_fix
         spin_until(executor, lambda: node.stats.unmatched_commands == 1)
         assert node.time_s == pytest.approx(0.02) and node.actuator.rate_rad_s == 0.0
         gnc.send(0.2, stamp_ns=0)  # the answer to the fix at 0 s
-        spin_until(executor, lambda: node.blocking_fix() is not None and node.blocking_fix()[0] > 0.0)
-        assert node.blocking_fix()[0] == pytest.approx(0.2) and node.time_s == pytest.approx(0.22)  # every other fix
+        spin_until(executor, lambda: node.blocking_fix() is not None and node.blocking_fix().answer_s > 0.0)
+        assert node.blocking_fix().answer_s == pytest.approx(0.2) and node.time_s == pytest.approx(0.22)  # every other fix
         assert node.plant.state.rudder_rate_rad_s == pytest.approx(0.2)
         # applied at exactly fix + latency: 0.2 s of slewing at 0.2 rad/s by now (rate limits aside)
         assert node.plant.state.rudder_angle_rad == pytest.approx(0.2 * 0.2, abs=2e-3)
         gnc.send(-0.1, stamp_ns=200_000_000)
-        spin_until(executor, lambda: node.blocking_fix() is not None and node.blocking_fix()[0] > 0.3)
+        spin_until(executor, lambda: node.blocking_fix() is not None and node.blocking_fix().answer_s > 0.3)
         assert node.time_s == pytest.approx(0.42) and node.plant.state.rudder_rate_rad_s == pytest.approx(-0.1)
         assert node.stats.gnc_steps == 3 and node.stats.timeouts == 0
         assert node.receiver.accepted == 3 and node.receiver.counter_jumps == 0
