@@ -10,6 +10,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import pytest
@@ -56,12 +57,12 @@ class FakeClock:
 class FakeBus:
     """Frames sent (with the sim time they went out at) and frames waiting to be received."""
 
-    sim_time_s: object = None
+    sim_time_s: Callable[[], float] = lambda: 0.0
     sent: list[tuple[float, CanFrame]] = field(default_factory=list)
     inbox: deque[CanFrame] = field(default_factory=deque)
 
     def send(self, frame: CanFrame) -> None:
-        self.sent.append((self.sim_time_s(), frame))  # type: ignore[operator]
+        self.sent.append((self.sim_time_s(), frame))
 
     def recv(self, timeout_s: float) -> CanFrame | None:
         return self.inbox.popleft() if self.inbox else None
@@ -345,7 +346,7 @@ def test_free_running_keeps_sim_time_at_speed_factor_times_the_wall_clock():
     rig.clock.now_s += 10.0  # a stall: it catches up at most 4 ticks' worth (4 x 2 steps) per tick
     rig.ticks()
     assert rig.sim.time_s - start_s == pytest.approx(0.04 + 0.08)
-    assert not rig.sim.lockstep.awaiting  # nothing awaited when free-running
+    assert not rig.sim.protocol.awaiting  # nothing awaited when free-running
 
 
 def test_the_start_waits_for_its_listeners_or_its_timeout():

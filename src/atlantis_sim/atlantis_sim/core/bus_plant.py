@@ -199,7 +199,7 @@ class BusPlant:
         self.plant, self.codec, self.faults, self.plane = plant, codec, faults, plane
         self.actuator, self.receiver, self.wing, self.wing_receiver = actuator, receiver, wing, wing_receiver
         self.bus, self.outputs, self.wall_clock_s = bus, outputs, wall_clock_s
-        self.lockstep = Lockstep(command_latency_s=s.command_latency_s, resend_s=s.lockstep_resend_s,
+        self.protocol = Lockstep(command_latency_s=s.command_latency_s, resend_s=s.lockstep_resend_s,
                                  timeout_s=s.lockstep_timeout_s, start_timeout_s=s.start_timeout_s)
         self.command_id = codec.frame_id(RUDDER_COMMAND)
         self.wing_id = codec.frame_id(WING_COMMAND)
@@ -230,7 +230,7 @@ class BusPlant:
 
     @property
     def stats(self) -> LockstepStats:
-        return self.lockstep.stats
+        return self.protocol.stats
 
     def start(self) -> None:
         """The run starts: the frames due at time 0 and the first /clock go out."""
@@ -279,7 +279,7 @@ class BusPlant:
                 return
         received_s, in_step = self.time_s, True
         if self.settings.lockstep:
-            match, step = self.lockstep.match(int(signals["stamp_ms"]), self.wall_clock_s())
+            match, step = self.protocol.match(int(signals["stamp_ms"]), self.wall_clock_s())
             if step is not None:
                 received_s = step.answer_s
             elif match is CommandMatch.REPEAT:
@@ -314,7 +314,7 @@ class BusPlant:
 
     def blocking_step(self) -> AwaitedStep | None:
         """The oldest awaited GNC step whose command must act before the next integration step."""
-        return self.lockstep.blocking_step(self.time_s)
+        return self.protocol.blocking_step(self.time_s)
 
     def run_lockstep(self) -> None:
         """Integrate until blocked on a GNC step's command or out of this tick's wall budget.
@@ -333,19 +333,19 @@ class BusPlant:
             if step is None:
                 self.advance()
                 continue
-            if self.lockstep.begin_wait(self.wall_clock_s()):
+            if self.protocol.begin_wait(self.wall_clock_s()):
                 self.publish_clock()
             self.drain(s.lockstep_wait_s)
             if self.blocking_step() is not step:
                 continue
-            actions = self.lockstep.poll(step, self.wall_clock_s())
+            actions = self.protocol.poll(step, self.wall_clock_s())
             if WaitAction.RESEND in actions:
                 self.publish_clock()
-                for frame_id, data in self.lockstep.frames_of(step):
+                for frame_id, data in self.protocol.frames_of(step):
                     self.bus.send(CanFrame(frame_id, data))
             if WaitAction.GIVE_UP in actions:
-                self.lockstep.give_up(step, self.wall_clock_s())
-                self.outputs.step_given_up(GivenUp(step.answer_s, self.lockstep.limit_s(step), self.stats.timeouts))
+                self.protocol.give_up(step, self.wall_clock_s())
+                self.outputs.step_given_up(GivenUp(step.answer_s, self.protocol.limit_s(step), self.stats.timeouts))
                 continue
             if s.lockstep_wait_s == 0.0:
                 return  # let the nodes sharing this executor (sim_with_bridge) run
@@ -420,7 +420,7 @@ class BusPlant:
                 if self.pacer.paces(t_ns):
                     self.await_step(t, stamp_ms(t_ns))
         # a pacing step: keep its frames for a resend
-        self.lockstep.keep_frames(t, tuple(f for f in sent if f[0] not in self.heartbeat_ids))
+        self.protocol.keep_frames(t, tuple(f for f in sent if f[0] not in self.heartbeat_ids))
         return sent
 
     def step_without_fix(self, epoch_s: float) -> None:
@@ -433,7 +433,7 @@ class BusPlant:
 
     def await_step(self, answer_s: float, stamp: int) -> None:
         """Lockstep: a GNC step whose command (stamped `stamp` ms) acts at `answer_s` + command_latency_s."""
-        self.lockstep.await_step(answer_s, stamp)
+        self.protocol.await_step(answer_s, stamp)
         # the wing frames that came before this step began act at its boundary: the GNC sent them in answer to an
         # earlier step (this step's fix is on the bus only now), whatever the order they and its commands came in
         self.boundaries.append((answer_s + self.settings.command_latency_s, self.wing_inbox))

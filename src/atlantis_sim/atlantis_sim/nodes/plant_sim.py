@@ -202,7 +202,7 @@ class PlantSimNode(Node):
 
     @property
     def awaiting(self) -> tuple[AwaitedStep, ...]:
-        return tuple(self.sim.lockstep.awaiting)
+        return tuple(self.sim.protocol.awaiting)
 
     def blocking_fix(self) -> AwaitedStep | None:
         """The oldest awaited GNC step whose command must act before the next integration step."""
