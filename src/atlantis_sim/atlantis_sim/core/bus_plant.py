@@ -14,23 +14,41 @@ monotonic seconds), the bus (:class:`FrameBus`: frames in and out) and the
 outputs (:class:`PlantOutputs`: /clock, the true state, diagnostics, a step
 given up). The node converts these to and from ROS messages.
 
-Wing frames in lockstep carry no stamp, so their arrival in sim time would
-depend on the machine's load: a valid one acts at the boundary (answer time +
-command latency) of the first step whose fix the plant sends after the frame
-came. Free-running: at its arrival.
+Wing frames in lockstep: a WingCommand frame carries no stamp, so its arrival
+in sim time would depend on the machine's load. A valid frame acts only at a
+GNC step boundary (fix time + command_latency_s, where the plant waits for the
+step's command): at the boundary of the first step whose fix the plant sends
+after the frame came. The bridge sends the 1 s cycle frame just before a step
+k's rudder command (atlantis_can_bridge.core.wing_cycle): it acts at step k+1's
+boundary, the same on an idle and a busy machine. A change of mode the GNC
+commands at step k goes just before step k+1's command, so it acts at k+2's
+boundary. Only the bridge's own changes (command loss, shutdown) go at once,
+when no command paces them. The 3 s contract counts from those boundaries.
+Free-running: at its arrival.
 
-Faults (:class:`atlantis_sim.core.faults.FaultSchedule`): GPS without fix
+Faults (atlantis_sim.core.faults, parameters `faults.*`): GPS without fix
 (frames go on, fix_status 0 and satellites 3, position and velocity frozen at
-the last fix's), GPS silent and heading silent (the module sends no frame,
-heartbeat included), actuator unplugged (it applies no frame and sends no
-heartbeat; in lockstep its step's command still ends the wait), a GPS jump
-(one epoch moved north), error frames (an error-passive controller error and a
-bus-off, SocketCAN's layout). GPS silent in lockstep with
-`gps_silent_lockstep`: a silent epoch that would have paced a step is the
-expected fix; with no fix by ``epoch + gps_silent_deadline_s`` the GNC steps
-without it, stamped with the epoch, and the plant awaits that step as it would
-a fix's (a fix within the deadline paces in its place). Without
-`gps_silent_lockstep` nothing is awaited in the window.
+the last fix's; lockstep as usual: those fixes pace), GPS silent and heading
+silent (the module sends no frame, heartbeat included), actuator unplugged (it
+applies no frame and sends no heartbeat; in lockstep its step's command still
+ends the wait), a GPS jump (one epoch moved north), error frames (an
+error-passive controller error and a bus-off, SocketCAN's layout).
+
+GPS silent in lockstep, with `faults.gps_silent_lockstep` (the default; `gps_silent_lockstep` here): the
+plant does what line_guidance does. A silent epoch that would have paced a
+step is the expected fix; if no fix comes by ``epoch +
+faults.gps_silent_deadline_s`` (line_guidance's fix_timeout_s, 0.08 s), the GNC
+steps without it (dead reckoning), stamped with the epoch, and the pacing goes
+on from there; so the plant integrates to ``epoch + deadline +
+command_latency_s``, publishes /clock there (the GNC's deadline timer fires on
+it) and waits for the command stamped with the epoch, which acts at that time,
+exactly as for a fix. A fix that comes within the deadline (the window ended)
+paces in its place, for both. So the loop goes on, deterministic, through any
+silence, and resumes on the fixes without a special case. With
+`faults.gps_silent_lockstep` false (a GNC without deadline steps), the plant
+waits for nothing during the window: sim time runs ahead of the GNC as fast as
+the plant integrates and the commands act when they come (not deterministic);
+lockstep resumes with the first fix after the window, which paces.
 """
 
 from __future__ import annotations
