@@ -13,45 +13,32 @@ Service     set_mission (atlantis_msgs/SetMission)
 Namespace   the names above are relative: in the boat's namespace, /atlantis by
             default (`-r __ns:=/boat1` moves them; atlantis_ros.names)
 
-The step runs when a fix that paces it arrives (atlantis_gnc.core.navigation.pacing:
-with the 10 Hz GPS and `gnc_period_s` 0.2 s, every other fix), from the
-velocity, rudder-angle and heading samples that belong to that fix, matched
-by stamp (atlantis_gnc.core.navigation.sample_sync), each with its own age limit; the
-fix status is the fix's own. If a sample has not come `sample_wait_timeout_s`
-(wall) after the fix, the step goes with what there is (counted; a one-shot
-timer armed for that deadline). Every decision below is the core's
-(atlantis_gnc.core.navigation.guidance_step.GuidanceStep); this node
-converts messages to its calls and its outputs to messages, owns the timers
-and logs.
-
-Failsafes, guidance side:
-- A step whose fix is unusable (fix status 0, non-finite, refused by the
-  outlier gate, or none by its deadline) is dead-reckoned from the last good
-  fix (atlantis_gnc.core.navigation.dead_reckoning: heading and water speed integrated
-  by stamp): valid, `position_source` SOURCE_DEAD_RECKONING, `fix_lost_s`
-  since the last good fix, psi from the hull heading, the speed the water
-  speed. It stays valid as long as heading, rudder angle and water speed
-  are fresh; the controller decides the failsafe stages from `fix_lost_s`.
-- A GPS that goes silent does not stop the loop: after every step a one-shot
-  timer (the node's clock: sim time in simulation) is armed for the next
-  expected pacing fix + `fix_timeout_s`; when it fires, the step at the
-  expected stamp goes without a fix. A fix stamped past a deadline that has
-  not fired yet first has that step taken (decided by stamps, not arrival).
-- Outliers (atlantis_gnc.core.navigation.fix_gate): a fix farther from the last good
-  one than `max_speed_mps` over the elapsed time plus `outlier_sigma_factor`
-  sigmas (the fixes' covariance and `navigation_sigma_m`) is refused,
-  counted (`outliers_rejected`) and logged once per burst; after
-  `outlier_reaccept_count` consistent refused fixes the offset is taken as
-  a real jump (logged).
-- SetMission (atlantis_gnc.core.navigation.mission) is checked and built in the
-  service's own node and thread, and swapped in at the next GNC step.
+The step runs when a fix paces it (with the 10 Hz GPS and `gnc_period_s`
+0.2 s, every other fix), from the velocity, rudder-angle and heading samples
+matched to that fix by stamp; if a sample has not come `sample_wait_timeout_s`
+(wall) after the fix, the step goes with what there is (a one-shot timer armed
+for that deadline). A GPS that goes silent does not stop the loop: after every
+step a one-shot timer (the node's clock: sim time in simulation) is armed for
+the next expected pacing fix + `fix_timeout_s`, and when it fires the step at
+the expected stamp goes without a fix (dead-reckoned). Every decision (pacing,
+sample matching, the outlier gate, dead reckoning, the deadlines by stamps,
+SetMission's checks and answer) is the core's,
+atlantis_gnc.core.navigation.guidance_step.GuidanceStep, whose module
+docstring states them; this node converts messages to its calls and its
+outputs to messages, owns the timers and logs (a burst of fixes the outlier
+gate refuses once, a jump it accepts after `outlier_reaccept_count`
+consistent fixes once, each start and end of dead reckoning). SetMission is
+answered in a node and thread of its own, so a large request does not stall
+the steps; the mission it accepts is swapped in at the next GNC step. The
+parameters: atlantis_gnc.nodes.line_guidance_parameters.
 """
 
 from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from functools import partial
 from typing import Any
 
 from geometry_msgs.msg import TwistStamped
@@ -61,91 +48,20 @@ from rclpy.node import Node
 from rclpy.timer import Timer
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
-from atlantis_gnc.core.navigation import (
-    MAX_LINE_LENGTH_M,
-    MAX_LINES,
-    GateDecision,
-    GuidanceOutput,
-    GuidanceSettings,
-    GuidanceStep,
-    Mission,
-    MissionError,
-)
+from atlantis_gnc.core.navigation import GateDecision, GuidanceOutput, GuidanceSettings, GuidanceStep, Mission
 from atlantis_gnc.core.navigation.guidance_step import HEADING, RUDDER, WATER
+from atlantis_gnc.nodes.line_guidance_parameters import PARAMETERS
 from atlantis_msgs.msg import Heading, Line, RudderAngle, TrackError, WaterSpeed
 from atlantis_msgs.msg import Mission as MissionMsg
 from atlantis_msgs.srv import SetMission
 from atlantis_ros.names import in_boat_namespace
-from atlantis_ros.params import ParameterSpec, declare_parameters
+from atlantis_ros.params import declare_parameters
 from atlantis_ros.qos import GNC_OUTPUT_QOS, LATCHED_QOS, SENSOR_STREAM_QOS
 from atlantis_ros.sensor_cdr import SensorMessageError, StampedFloats
 from atlantis_ros.spin import run_node
 from atlantis_ros.stamps import ns_to_stamp, stamp_to_ns
 
 __all__ = ["LineGuidanceNode", "main", "PARAMETERS", "to_msg"]
-
-_AT_START = "read-only: the sample synchronizer is built at start"
-_DR_AT_START = "read-only: the dead reckoner is built at start"
-_MISSION_AT_START = "read-only: the mission at start; send a new one with the set_mission service"
-_LIVE = " (live)"
-
-PARAMETERS = (
-    ParameterSpec("gnc_period_s", 0.2, "GNC period, s (the paper: 5 Hz); a GPS fix at least this (less pace_tolerance_s) "
-                  "after the last pacing fix paces a step: with a 10 Hz GPS every other fix "
-                  "(read-only: the controller's model is sampled at it)", 0.01, 2.0, read_only=True),
-    ParameterSpec("pace_tolerance_s", 0.05, f"tolerance of the pacing rule, s (half the GPS period) ({_AT_START})", 0.0, 1.0,
-                  read_only=True),
-    ParameterSpec("sample_tolerance_s", 0.005, f"a sample stamped within this after the fix counts as taken with it, s "
-                  f"({_AT_START})", 0.0, 0.1, read_only=True),
-    ParameterSpec("velocity_max_age_s", 0.15, f"a GPS velocity older than this at the fix makes the step invalid, s ({_AT_START})",
-                  0.01, 10.0, read_only=True),
-    ParameterSpec("rudder_max_age_s", 0.05, f"a rudder angle older than this at the fix makes the step invalid, s ({_AT_START})",
-                  0.01, 10.0, read_only=True),
-    ParameterSpec("heading_max_age_s", 0.05, f"a heading older than this at the fix makes the step invalid, s ({_AT_START})",
-                  0.01, 10.0, read_only=True),
-    ParameterSpec("frozen_after_s", 2.0, f"a rudder angle or heading unchanged for this long is frozen (invalid), s; 0: no "
-                  f"check ({_AT_START})", 0.0, 60.0, read_only=True),
-    ParameterSpec("sample_wait_timeout_s", 0.05, "longest wait for a fix's samples before the step goes with what it has, s "
-                  "(wall; in lockstep simulation long, params/sim.yaml, so a busy machine cannot change a step)" + _LIVE,
-                  0.001, 60.0),
-    ParameterSpec("speed_floor_mps", 1.0, "lower bound of the normalizing speed, m/s (eq. 26-27)" + _LIVE, 0.1, 10.0),
-    ParameterSpec("normalization", "exact", "speed normalization: exact (Y/V^2, psi/V), paper (Y/V, psi/V) or none "
-                  "(live: the controller's model must use the same)"),
-    ParameterSpec("min_course_speed_mps", 0.3, "below this speed the heading replaces the GPS course, m/s" + _LIVE, 0.0, 5.0),
-    ParameterSpec("turn_capture_deg", 20.0, "a turn ends when the azimuth error to the next line is within this, deg" + _LIVE,
-                  1.0, 90.0),
-    ParameterSpec("lines", [0.0], f"mission at start: lat_a, lon_a, lat_b, lon_b (deg) per line; [0.0] for none "
-                  f"({_MISSION_AT_START})", read_only=True),
-    ParameterSpec("loop", False, f"start the mission at start again after its last line ({_MISSION_AT_START})", read_only=True),
-    ParameterSpec("water_speed_max_age_s", 0.05, f"a water speed older than this at a dead-reckoned step makes it invalid, s "
-                  f"({_AT_START})", 0.01, 10.0, read_only=True),
-    ParameterSpec("fix_timeout_s", 0.08, "a step goes without a fix this long after the expected pacing fix, s (node clock); "
-                  "below the GPS period (the fix after a lost one then does not pace: the 5 Hz phase is kept), and "
-                  "gnc_period_s + this under 0.4 s (the bridge's and the controller's deadlines)"
-                  + _LIVE, 0.01, 2.0),
-    ParameterSpec("dead_reckoning_max_gap_s", 0.5, "a gap between heading or water speed samples longer than this ends "
-                  f"dead reckoning until the next good fix, s ({_DR_AT_START})", 0.02, 10.0, read_only=True),
-    ParameterSpec("max_speed_mps", 6.0, "outlier gate: the boat's top speed over ground (current included), m/s" + _LIVE,
-                  0.1, 50.0),
-    ParameterSpec("outlier_sigma_factor", 5.0, "outlier gate: sigmas of the fixes' and the navigation's error added "
-                  "to the reachable distance" + _LIVE, 0.5, 100.0),
-    ParameterSpec("navigation_sigma_m", 0.5, "outlier gate: navigation error between fixes not in their covariance, m" + _LIVE,
-                  0.0, 100.0),
-    ParameterSpec("default_fix_sigma_m", 2.5, "outlier gate: horizontal sigma of a fix without a covariance, m" + _LIVE,
-                  0.01, 100.0),
-    ParameterSpec("outlier_reaccept_count", 5, "outlier gate: this many consecutive refused fixes consistent with "
-                  "one another are a real jump and accepted" + _LIVE, 1, 1000),
-    ParameterSpec("max_lines", MAX_LINES, "SetMission: most lines in a mission (read-only: a limit of the service, "
-                  "fixed at start)", 1, 100000, read_only=True),
-    ParameterSpec("max_line_length_m", MAX_LINE_LENGTH_M, "SetMission: longest line (and gap between lines), m: the "
-                  "tangent plane's along-track error stays under 5 mm to 10 km (atlantis_gnc.core.navigation.mission) "
-                  "(read-only: a limit of the service, fixed at start)", 1.0, 20000.0, read_only=True),
-)
-
-
-def _lines(request: SetMission.Request) -> list[tuple[int, float, float, float, float]]:
-    return [(l.id, l.start_latitude_deg, l.start_longitude_deg, l.end_latitude_deg, l.end_longitude_deg)
-            for l in request.lines]
 
 
 class _MissionService:
@@ -173,17 +89,12 @@ class _MissionService:
                 return
 
     def on_set_mission(self, request: SetMission.Request, response: SetMission.Response) -> SetMission.Response:
-        try:
-            self.guidance.check_line_count(len(request.lines))  # before touching a line of a huge request
-            mission = self.guidance.build_mission(_lines(request), loop=request.loop)
-        except MissionError as exc:
-            response.accepted, response.message = False, f"mission refused: {exc}"
-            self.owner_logger.warning(response.message)
-            return response
-        self.guidance.offer_mission(mission)
-        response.accepted = True
-        response.message = f"{len(mission.lines)} lines, first id {mission.lines[0].line_id}; active from the next GNC step"
-        self.owner_logger.info(f"mission accepted: {response.message}")
+        reply = self.guidance.request_mission(request.lines, loop=request.loop)
+        response.accepted, response.message = reply.accepted, reply.message
+        if reply.accepted:
+            self.owner_logger.info(f"mission accepted: {reply.message}")
+        else:
+            self.owner_logger.warning(reply.message)
         return response
 
     def close(self) -> None:
@@ -211,13 +122,15 @@ class LineGuidanceNode(Node):
         self.create_subscription(TwistStamped, "gps/velocity", self.on_velocity, SENSOR_STREAM_QOS)
         # The three 100 Hz streams as bytes (raw=True), read by ros.sensor_cdr: most of a message's cost is rclpy
         # building it as Python objects; the values are the same to the last bit.
-        self.readers = {RUDDER: StampedFloats(RudderAngle, ("angle_rad",)),
-                        HEADING: StampedFloats(Heading, ("yaw_rad", "yaw_rate_rad_s")),
-                        WATER: StampedFloats(WaterSpeed, ("speed_mps",))}
+        g = self.guidance
+        self.streams: dict[str, tuple[StampedFloats, Callable[..., list[GuidanceOutput]]]] = {
+            RUDDER: (StampedFloats(RudderAngle, ("angle_rad",)), g.rudder_angle),
+            HEADING: (StampedFloats(Heading, ("yaw_rad", "yaw_rate_rad_s")), g.heading),
+            WATER: (StampedFloats(WaterSpeed, ("speed_mps",)), g.water_speed)}
         self.unreadable = 0
-        self.create_subscription(RudderAngle, "rudder/angle", self.on_rudder, SENSOR_STREAM_QOS, raw=True)
-        self.create_subscription(Heading, "heading", self.on_heading, SENSOR_STREAM_QOS, raw=True)
-        self.create_subscription(WaterSpeed, "water_speed", self.on_water_speed, SENSOR_STREAM_QOS, raw=True)
+        for name, msg_type, topic in ((RUDDER, RudderAngle, "rudder/angle"), (HEADING, Heading, "heading"),
+                                      (WATER, WaterSpeed, "water_speed")):
+            self.create_subscription(msg_type, topic, partial(self.on_sample, name), SENSOR_STREAM_QOS, raw=True)
         self.publisher = self.create_publisher(TrackError, "track_error", GNC_OUTPUT_QOS)
         self.mission_pub = self.create_publisher(MissionMsg, "mission", LATCHED_QOS)
         if self.guidance.mission is not None:
@@ -259,29 +172,16 @@ class LineGuidanceNode(Node):
     def on_velocity(self, msg: TwistStamped) -> None:
         self.run_ready(self.guidance.velocity(stamp_to_ns(msg.header.stamp), msg.twist.linear.x, msg.twist.linear.y))
 
-    def read(self, name: str, raw: bytes) -> tuple[int, tuple[float, ...]] | None:
-        """(stamp ns, values) of a serialized 100 Hz sample; None (counted, logged) for bytes that are no such message."""
+    def on_sample(self, name: str, raw: bytes) -> None:
+        """A serialized 100 Hz sample to the core; bytes that are no such message are dropped (counted, logged)."""
+        reader, feed = self.streams[name]
         try:
-            return self.readers[name].read(raw)
+            stamp_ns, values = reader.read(raw)
         except SensorMessageError as exc:
             self.unreadable += 1
             self.get_logger().warning(f"{name} sample dropped ({self.unreadable} so far): {exc}", throttle_duration_sec=5.0)
-            return None
-
-    def on_rudder(self, raw: bytes) -> None:
-        if (sample := self.read(RUDDER, raw)) is not None:
-            stamp_ns, (angle_rad,) = sample
-            self.run_ready(self.guidance.rudder_angle(stamp_ns, angle_rad))
-
-    def on_heading(self, raw: bytes) -> None:
-        if (sample := self.read(HEADING, raw)) is not None:
-            stamp_ns, (yaw_rad, yaw_rate_rad_s) = sample
-            self.run_ready(self.guidance.heading(stamp_ns, yaw_rad, yaw_rate_rad_s))
-
-    def on_water_speed(self, raw: bytes) -> None:
-        if (sample := self.read(WATER, raw)) is not None:
-            stamp_ns, (speed_mps,) = sample
-            self.run_ready(self.guidance.water_speed(stamp_ns, speed_mps))
+            return
+        self.run_ready(feed(stamp_ns, *values))
 
     def run_ready(self, ready: Sequence[GuidanceOutput]) -> None:
         """The step a sample made ready, if any (none: no timer changes)."""

@@ -2,7 +2,7 @@
 
 - :mod:`.geodesy`         the local tangent plane (ENU) of a mission
 - :mod:`.guidance`        lines, the mission, the track error (cross-track Y, azimuth error psi, along-track)
-- :mod:`.mission`         SetMission's checks (limits of the tangent plane, counts)
+- :mod:`.mission`         SetMission's checks (limits of the tangent plane, counts) and its answer
 - :mod:`.dead_reckoning`  cross-track through a lost fix (heading and water speed integrated)
 - :mod:`.fix_gate`        the outlier gate on the GPS fixes
 - :mod:`.pacing`          the fix that paces a GNC step
@@ -25,7 +25,15 @@ from .guidance import (
     wrap_angle,
 )
 from .guidance_step import FixOutcome, GuidanceOutput, GuidanceSettings, GuidanceStep, PositionSource
-from .mission import MAX_LINE_LENGTH_M, MAX_LINES, MissionError, check_mission
+from .mission import (
+    MAX_LINE_LENGTH_M,
+    MAX_LINES,
+    MissionError,
+    MissionReply,
+    RequestedLine,
+    check_mission,
+    requested_lines,
+)
 from .pacing import FixPacer
 from .sample_sync import FixSynchronizer, SensorBuffer, StepInputs
 from .turns import turn_rate_command
@@ -44,6 +52,9 @@ __all__ = [
     "MAX_LINES",
     "MAX_LINE_LENGTH_M",
     "check_mission",
+    "RequestedLine",
+    "requested_lines",
+    "MissionReply",
     "DeadReckoner",
     "DeadReckoningError",
     "FixGate",

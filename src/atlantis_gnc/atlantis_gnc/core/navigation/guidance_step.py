@@ -23,10 +23,10 @@ the timers and logs the notes of each output. It decides:
 - a new mission (:meth:`GuidanceStep.offer_mission`, from any thread) is
   taken in force at the next step, which carries it in its output.
 
-Threading contract: :meth:`GuidanceStep.offer_mission`,
-:meth:`GuidanceStep.build_mission` and :meth:`GuidanceStep.check_line_count`
-may be called from any thread; every other method from one thread at a time
-(the node's executor).
+Threading contract: :meth:`GuidanceStep.request_mission`,
+:meth:`GuidanceStep.offer_mission`, :meth:`GuidanceStep.build_mission` and
+:meth:`GuidanceStep.check_line_count` may be called from any thread; every
+other method from one thread at a time (the node's executor).
 """
 
 from __future__ import annotations
@@ -42,7 +42,15 @@ from ..model import Normalization, SpeedNormalization
 from .dead_reckoning import DeadReckoner, DeadReckoningError
 from .fix_gate import FixGate, GateDecision, horizontal_sigma_m
 from .guidance import Mission, Phase, TrackError, course_over_ground, invalid_track_error, track_error
-from .mission import MAX_LINE_LENGTH_M, MAX_LINES, MissionError, check_mission
+from .mission import (
+    MAX_LINE_LENGTH_M,
+    MAX_LINES,
+    MissionError,
+    MissionReply,
+    RequestedLine,
+    check_mission,
+    requested_lines,
+)
 from .pacing import FixPacer
 from .sample_sync import FixSynchronizer, SensorBuffer, StepInputs
 
@@ -299,6 +307,18 @@ class GuidanceStep:
         self.check_line_count(len(lines))
         checked = check_mission(lines, loop=loop, max_lines=self.max_lines, max_line_length_m=self.max_line_length_m)
         return Mission(checked, loop=loop, turn_capture_rad=self.settings.turn_capture_rad)
+
+    def request_mission(self, lines: Sequence[RequestedLine], *, loop: bool) -> MissionReply:
+        """A SetMission request answered: its count checked before any line is read, then every line checked and
+        the mission built (:meth:`build_mission`) and offered (:meth:`offer_mission`); refused (nothing offered)
+        on a :class:`MissionError`, whose message the reply carries."""
+        try:
+            self.check_line_count(len(lines))  # before a line of a huge request is read
+            mission = self.build_mission(requested_lines(lines), loop=loop)
+        except MissionError as exc:
+            return MissionReply.refusal(exc)
+        self.offer_mission(mission)
+        return MissionReply.acceptance(mission)
 
     def offer_mission(self, mission: Mission) -> None:
         """`mission` in force from the next step (a later offer before it replaces this one)."""

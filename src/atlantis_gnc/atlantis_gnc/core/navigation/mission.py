@@ -28,13 +28,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from ..common import GeometryError
-from .guidance import MIN_LINE_LENGTH_M, GeoLine
+from .guidance import MIN_LINE_LENGTH_M, GeoLine, Mission
 
-__all__ = ["MissionError", "MAX_LINE_LENGTH_M", "MAX_LINES", "check_mission"]
+__all__ = ["MissionError", "MAX_LINE_LENGTH_M", "MAX_LINES", "check_mission", "RequestedLine", "requested_lines",
+           "MissionReply"]
 
 MAX_LINE_LENGTH_M = 10_000.0
 """Longest line (and gap between consecutive lines) the tangent-plane model serves, m: see the module docstring."""
@@ -143,3 +146,54 @@ def check_mission(
             raise MissionError(f"line {b.line_id} starts {gap / 1000:.3f} km from the end of line {a.line_id}; the turn "
                                f"between them is computed in line {b.line_id}'s plane, which serves {limit}")
     return tuple(built)
+
+
+class RequestedLine(Protocol):
+    """One line of a mission request as SetMission carries it (atlantis_msgs/Line's fields, deg); read, never kept."""
+
+    @property
+    def id(self) -> int: ...
+
+    @property
+    def start_latitude_deg(self) -> float: ...
+
+    @property
+    def start_longitude_deg(self) -> float: ...
+
+    @property
+    def end_latitude_deg(self) -> float: ...
+
+    @property
+    def end_longitude_deg(self) -> float: ...
+
+
+def requested_lines(lines: Sequence[RequestedLine]) -> list[tuple[int, float, float, float, float]]:
+    """A request's lines as :func:`check_mission` reads them: (id, lat_a, lon_a, lat_b, lon_b) per line, in order.
+
+    The values are copied as sent; :func:`check_mission` checks them.
+    """
+    return [(line.id, line.start_latitude_deg, line.start_longitude_deg, line.end_latitude_deg, line.end_longitude_deg)
+            for line in lines]
+
+
+@dataclass(frozen=True)
+class MissionReply:
+    """SetMission's answer: `accepted` and `message` as its response carries them; `mission` the one built (None: refused).
+
+    Build it with :meth:`refusal` or :meth:`acceptance`, which word the message.
+    """
+
+    accepted: bool
+    message: str
+    mission: Mission | None = None
+
+    @classmethod
+    def refusal(cls, error: MissionError) -> MissionReply:
+        """The answer to a request :func:`check_mission` refused: "mission refused: <why>"."""
+        return cls(accepted=False, message=f"mission refused: {error}")
+
+    @classmethod
+    def acceptance(cls, mission: Mission) -> MissionReply:
+        """The answer to a request built into `mission`: its line count, its first id, when it takes effect."""
+        return cls(accepted=True, mission=mission,
+                   message=f"{len(mission.lines)} lines, first id {mission.lines[0].line_id}; active from the next GNC step")

@@ -1,11 +1,30 @@
 """What a standard ROS or Foxglove tool shows of the boat.
 
 - :mod:`.views`           standard messages (Imu, Odometry, Path) from the boat's samples
+- :mod:`.geometry`        what each standard view shows: IMU numbers, map origin, path poses, markers
 - :mod:`.live_view`       the Foxglove channels and the layout of the live view
 """
 
+from .geometry import (
+    ImuView,
+    MarkerKind,
+    MarkerView,
+    PathPose,
+    Rgba,
+    ViewNoise,
+    fix_covariance,
+    imu_view,
+    map_frame_at_start,
+    marker_views,
+    markers_due,
+    path_poses,
+)
 from .views import (
+    FixMatcher,
     MapFrame,
+    MatchedFix,
+    OdometryView,
+    Quaternion,
     StampedSamples,
     TrackHistory,
     imu_covariances,
@@ -16,7 +35,11 @@ from .views import (
 )
 
 __all__ = [
+    "FixMatcher",
     "MapFrame",
+    "MatchedFix",
+    "OdometryView",
+    "Quaternion",
     "StampedSamples",
     "TrackHistory",
     "imu_covariances",
@@ -24,4 +47,16 @@ __all__ = [
     "mission_lines",
     "odometry_view",
     "yaw_quaternion",
+    "ImuView",
+    "MarkerKind",
+    "MarkerView",
+    "PathPose",
+    "Rgba",
+    "ViewNoise",
+    "fix_covariance",
+    "imu_view",
+    "map_frame_at_start",
+    "marker_views",
+    "markers_due",
+    "path_poses",
 ]

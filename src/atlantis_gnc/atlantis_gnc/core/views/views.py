@@ -41,6 +41,8 @@ __all__ = [
     "line_path",
     "TrackHistory",
     "StampedSamples",
+    "MatchedFix",
+    "FixMatcher",
     "mission_lines",
     "UNKNOWN_COVARIANCE",
 ]
@@ -315,6 +317,74 @@ class StampedSamples:
         if best is None or abs(best[0] - stamp_ns) > self.max_age_ns:
             return None
         return best
+
+
+@dataclass(frozen=True)
+class MatchedFix:
+    """A fix (deg; its 3x3 ENU covariance, m^2, 9 numbers) with the heading (ENU yaw, rad; rate, rad/s) and the ENU
+    GPS velocity (m/s) matched to its stamp: what one nav_msgs/Odometry is made of."""
+
+    stamp_ns: int
+    latitude_deg: float
+    longitude_deg: float
+    position_covariance_m2: tuple[float, ...]
+    yaw_rad: float
+    yaw_rate_rad_s: float
+    velocity_east_mps: float
+    velocity_north_mps: float
+
+
+class FixMatcher:
+    """The last good fix waiting for the heading and GPS velocity sampled with it, matched by stamp
+    (:class:`StampedSamples`, each with its own age limit, ns), in whatever order they arrive.
+
+    One fix waits at a time: a fix with another stamp replaces it, and
+    :meth:`fix` says what the replaced one lacked. :meth:`take` hands the
+    waiting fix over once both samples are there.
+    """
+
+    def __init__(self, *, heading_max_age_ns: int, velocity_max_age_ns: int) -> None:
+        self.headings = StampedSamples(max_age_ns=heading_max_age_ns)
+        self.velocities = StampedSamples(max_age_ns=velocity_max_age_ns)
+        self._pending: tuple[int, float, float, tuple[float, ...]] | None = None
+
+    def set_max_ages(self, *, heading_max_age_ns: int, velocity_max_age_ns: int) -> None:
+        """New age limits, in force from the next match (the samples kept stay)."""
+        self.headings.max_age_ns, self.velocities.max_age_ns = heading_max_age_ns, velocity_max_age_ns
+
+    def heading(self, stamp_ns: int, yaw_rad: float, yaw_rate_rad_s: float) -> None:
+        """A heading sample; raises GeometryError (nothing kept) for a non-finite yaw or rate."""
+        if not (math.isfinite(yaw_rad) and math.isfinite(yaw_rate_rad_s)):
+            raise GeometryError(f"non-finite yaw {yaw_rad!r} or rate {yaw_rate_rad_s!r}")
+        self.headings.add(stamp_ns, (yaw_rad, yaw_rate_rad_s))
+
+    def velocity(self, stamp_ns: int, east_mps: float, north_mps: float) -> None:
+        """A GPS velocity sample (ENU); raises GeometryError (nothing kept) for a non-finite one."""
+        if not (math.isfinite(east_mps) and math.isfinite(north_mps)):
+            raise GeometryError(f"non-finite velocity {east_mps!r}, {north_mps!r}")
+        self.velocities.add(stamp_ns, (east_mps, north_mps))
+
+    def fix(self, stamp_ns: int, latitude_deg: float, longitude_deg: float,
+            position_covariance_m2: Sequence[float]) -> str | None:
+        """A good fix, now the one waiting. Returns what the waiting fix it replaces (another stamp) lacked,
+        "heading" (checked first) or "velocity"; None when none was replaced."""
+        lacked = None
+        if self._pending is not None and self._pending[0] != stamp_ns:
+            lacked = "heading" if self.headings.nearest(self._pending[0]) is None else "velocity"
+        self._pending = (stamp_ns, latitude_deg, longitude_deg, tuple(position_covariance_m2))
+        return lacked
+
+    def take(self) -> MatchedFix | None:
+        """The waiting fix with its samples, no longer waiting; None while one of them is missing (or no fix waits)."""
+        if self._pending is None:
+            return None
+        stamp_ns, latitude_deg, longitude_deg, covariance = self._pending
+        heading, velocity = self.headings.nearest(stamp_ns), self.velocities.nearest(stamp_ns)
+        if heading is None or velocity is None:
+            return None
+        self._pending = None
+        (yaw, yaw_rate), (east, north) = heading[1], velocity[1]
+        return MatchedFix(stamp_ns, latitude_deg, longitude_deg, covariance, yaw, yaw_rate, east, north)
 
 
 def mission_lines(flat_deg: Sequence[float]) -> list[GeoLine]:
