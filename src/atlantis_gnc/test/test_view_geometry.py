@@ -14,9 +14,9 @@ from atlantis_gnc.core.views import (
     FixMatcher,
     ImuView,
     MapFrame,
+    MapPose,
     MarkerKind,
     MarkerView,
-    PathPose,
     Rgba,
     ViewNoise,
     fix_covariance,
@@ -137,7 +137,7 @@ def test_the_full_scene_mission_active_line_track_and_boat_sized_by_the_boat():
     assert (track.ns, track.kind, track.color) == ("track", MarkerKind.LINE_STRIP, Rgba(0.1, 0.4, 1.0))
     assert track.points_m == ((0.0, 0.0), (60.0, 1.0), (120.0, 1.5)) and track.scale_m == (0.05 * 5.8, 0.0, 0.0)
     assert arrow == MarkerView("boat", MarkerKind.ARROW, Rgba(1.0, 0.2, 0.2), (5.8, 0.4 * 5.8, 0.4 * 5.8),
-                               pose=PathPose(120.0, 1.5, yaw_quaternion(0.1)))
+                               pose=MapPose(120.0, 1.5, yaw_quaternion(0.1)))
 
 
 def test_before_the_first_odometry_only_the_mission_and_no_active_line_that_is_not_in_it():

@@ -7,9 +7,9 @@
 
 from .geometry import (
     ImuView,
+    MapPose,
     MarkerKind,
     MarkerView,
-    PathPose,
     Rgba,
     ViewNoise,
     fix_covariance,
@@ -50,7 +50,7 @@ __all__ = [
     "ImuView",
     "MarkerKind",
     "MarkerView",
-    "PathPose",
+    "MapPose",
     "Rgba",
     "ViewNoise",
     "fix_covariance",

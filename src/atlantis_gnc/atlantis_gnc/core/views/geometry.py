@@ -26,7 +26,7 @@ __all__ = [
     "imu_view",
     "fix_covariance",
     "map_frame_at_start",
-    "PathPose",
+    "MapPose",
     "path_poses",
     "markers_due",
     "Rgba",
@@ -158,19 +158,19 @@ def map_frame_at_start(origin_deg: Sequence[float], lines: Iterable[GeoLine]) ->
 
 
 @dataclass(frozen=True)
-class PathPose:
-    """One pose of a nav_msgs/Path: (east, north) m in the map frame, the orientation along the line."""
+class MapPose:
+    """A pose in the map frame: (east, north) m (z 0) and an orientation (a nav_msgs/Path pose, the boat arrow's)."""
 
     east_m: float
     north_m: float
     orientation: Quaternion
 
 
-def path_poses(line: GeoLine, frame: MapFrame) -> tuple[PathPose, ...]:
+def path_poses(line: GeoLine, frame: MapFrame) -> tuple[MapPose, ...]:
     """The active line's path: its start A and end B in the map frame, each oriented along A -> B."""
     geometry = line_path(line, frame)
     q = yaw_quaternion(geometry.yaw_rad)
-    return tuple(PathPose(east, north, q) for east, north in geometry.points_m)
+    return tuple(MapPose(east, north, q) for east, north in geometry.points_m)
 
 
 def markers_due(stamp_ns: int, last_ns: int | None, period_ns: int) -> bool:
@@ -201,7 +201,7 @@ class MarkerView:
     color: Rgba
     scale_m: tuple[float, float, float]
     points_m: tuple[tuple[float, float], ...] = ()
-    pose: PathPose | None = None
+    pose: MapPose | None = None
 
 
 def marker_views(*, lines: Iterable[GeoLine], active_line_id: int, frame: MapFrame,
@@ -228,5 +228,5 @@ def marker_views(*, lines: Iterable[GeoLine], active_line_id: int, frame: MapFra
     if boat is not None:
         beam = BOAT_BEAM_PER_LENGTH * boat_length_m
         markers.append(MarkerView("boat", MarkerKind.ARROW, BOAT_COLOR, (boat_length_m, beam, beam),
-                                  pose=PathPose(boat.east_m, boat.north_m, boat.orientation)))
+                                  pose=MapPose(boat.east_m, boat.north_m, boat.orientation)))
     return tuple(markers)
