@@ -7,11 +7,15 @@ Subscribes  gps/fix (sensor_msgs/NavSatFix), track_error (atlantis_msgs/TrackErr
             (atlantis_msgs/RudderCommand), controller/state (atlantis_msgs/ControllerState);
             best effort: a viewer never holds the GNC chain back;
             mission (atlantis_msgs/Mission, transient local): guidance's mission
-Serves      ws://<host>:<port> (127.0.0.1:8765 by default: this machine only), the
-            channels of atlantis_gnc.core.views.live_view: the boat on a map
-            (foxglove.LocationFix), its GPS track and the mission's lines with
-            the active one (foxglove.GeoJson), the cross-track and rudder plots
-            and the controller state (JSON with a JSON Schema)
+Serves      ws://<host>:<port> (127.0.0.1:8765 by default: this machine only), subprotocols
+            foxglove.sdk.v1 and foxglove.websocket.v1 (foxglove_front: foxglove-sdk
+            takes only the first), the curated channels of atlantis_gnc.core.views.live_view:
+            the boat on a map (foxglove.LocationFix), its GPS track and the mission's
+            lines with the active one (foxglove.GeoJson), the cross-track and rudder
+            plots and the controller state (JSON with a JSON Schema);
+            and every ROS topic of the graph as foxglove_bridge serves it (foxglove_graph:
+            CDR as received, ros2msg schema, subscribed only while a client is), and
+            this node's parameters (get and set)
 
 Open it in the Foxglove app: Open connection -> Foxglove WebSocket ->
 ws://localhost:8765, then Layout -> Import from file -> foxglove/atlantis_layout.json.
@@ -31,11 +35,14 @@ from typing import Any
 
 from foxglove.channels import GeoJsonChannel, LocationFixChannel
 from foxglove.messages import GeoJson, LocationFix, LocationFixPositionCovarianceType, Timestamp
+from foxglove.websocket import Capability
 from rclpy.node import Node
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 import foxglove
 from atlantis_gnc.core.views import TrackHistory, live_view, mission_lines
+from atlantis_gnc.nodes.foxglove_front import SubprotocolFront
+from atlantis_gnc.nodes.foxglove_graph import BridgeListener, NodeParameters, RosTopicRelay
 from atlantis_gnc.nodes.standard_views import VIEW_INPUT_QOS
 from atlantis_msgs.msg import ControllerState, Mission, RudderAngle, RudderCommand, TrackError
 from atlantis_ros.graph import NodeSpec
@@ -72,6 +79,9 @@ PARAMETERS = (
                   0.0, 60.0),
     ParameterSpec("rudder_angle_period_s", 0.1, "the 100 Hz rudder angle is plotted once per this much time, s"
                   + _LIVE, 0.0, 10.0),
+    ParameterSpec("graph_period_s", 2.0, "the ROS graph's topics are looked up (new ones advertised, gone ones "
+                  "unadvertised) once per this much time, s (read-only: the timer is set at start)",
+                  0.1, 3600.0, read_only=True),
 )
 
 
@@ -97,13 +107,18 @@ class FoxgloveBridgeNode(Node):
                        "missions": 0}
 
         self.fox_context = foxglove.Context()
+        self.relay = RosTopicRelay(self, self.fox_context)
         host, port = str(self.p["host"]), int(self.p["port"])
-        try:
-            self.server = foxglove.start_server(name=str(self.p["server_name"]), host=host, port=port,
-                                                context=self.fox_context)
+        try:  # the SDK's server on a private port, behind the front that takes both subprotocols
+            self.server = foxglove.start_server(
+                name=str(self.p["server_name"]), host="127.0.0.1", port=0, context=self.fox_context,
+                capabilities=[Capability.Parameters], server_listener=BridgeListener(self.relay, NodeParameters(self)))
+            self.front = SubprotocolFront(host=host, port=port, upstream_port=int(self.server.port))
         except Exception as exc:  # the SDK raises its own error types; say what failed, in one line
+            if hasattr(self, "server"):
+                self.server.stop()
             raise OSError(f"foxglove_bridge cannot serve on {host}:{port}: {exc}") from exc
-        self.port = int(self.server.port)
+        self.port = self.front.port
         self.location = LocationFixChannel(live_view.LOCATION_TOPIC, context=self.fox_context)
         self.track_channel = GeoJsonChannel(live_view.TRACK_TOPIC, context=self.fox_context)
         self.line_channel = GeoJsonChannel(live_view.LINE_TOPIC, context=self.fox_context)
@@ -117,12 +132,17 @@ class FoxgloveBridgeNode(Node):
         self.create_subscription(RudderCommand, "rudder/command", self.on_rudder_command, VIEW_INPUT_QOS)
         self.create_subscription(ControllerState, "controller/state", self.on_controller_state, VIEW_INPUT_QOS)
         self.create_subscription(Mission, "mission", self.on_mission, LATCHED_QOS)
+        self.relay.discover()
+        self.create_timer(float(self.p["graph_period_s"]), self.relay.discover)
         self.get_logger().info(f"Foxglove WebSocket server on ws://{host}:{self.port} ({len(self.lines)} mission lines)")
 
     def on_shutdown(self) -> None:
+        self.front.stop()
         self.server.stop()
 
     def destroy_node(self) -> None:
+        self.front.stop()
+        self.relay.close()
         self.server.stop()
         super().destroy_node()  # type: ignore[no-untyped-call]  # rclpy's Node.destroy_node is unannotated
 

@@ -25,6 +25,7 @@ __all__ = [
     "BagError",
     "BagCorruptError",
     "MissingTopicError",
+    "MessageDefinitionError",
 ]
 
 
@@ -102,3 +103,7 @@ class BagCorruptError(BagError):
 class MissingTopicError(BagError):
     """A bag without a topic the tool needs, or with no message on it."""
 
+
+
+class MessageDefinitionError(AtlantisGncError, LookupError):
+    """A ROS message type whose .msg definition (or a dependency's) cannot be found or read."""
