@@ -2,10 +2,12 @@
 
 The client (the `websockets` package) connects as the Foxglove app does
 (subprotocol ``foxglove.sdk.v1``, foxglove-sdk's version of the Foxglove
-WebSocket protocol), reads serverInfo and advertise, subscribes to channels and
-decodes the message data (opcode 0x01, subscription id, log time, payload)
-that follows the ROS messages the test publishes. The server binds only to
-127.0.0.1. The node spins in a thread of its own; the test waits on
+WebSocket protocol) or as older clients do (``foxglove.websocket.v1``), reads
+serverInfo and advertise, subscribes to channels and decodes the message data
+(opcode 0x01, subscription id, log time, payload) that follows the ROS messages
+the test publishes: the curated live-view channels, and the ROS topics' own
+channels (CDR, decoded by rosbags from the advertised ros2msg schema alone).
+The server binds only to 127.0.0.1. The node spins in a thread of its own; the test waits on
 conditions, never on time.
 """
 
@@ -21,10 +23,13 @@ from pathlib import Path
 
 import pytest
 import websockets
+from geometry_msgs.msg import PointStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from sensor_msgs.msg import NavSatFix, NavSatStatus
+from std_msgs.msg import String
 
 from atlantis_gnc.core.navigation import LocalTangentPlane
 from atlantis_gnc.core.views import live_view
@@ -36,6 +41,8 @@ from atlantis_ros.qos import COMMAND_QOS, LATCHED_QOS, SENSOR_STREAM_QOS
 from atlantis_ros.stamps import ns_to_stamp
 
 SUBPROTOCOL = "foxglove.sdk.v1"
+SUBPROTOCOLS = ("foxglove.websocket.v1", "foxglove.sdk.v1")
+POINT_TOPIC = "/elsewhere/point"  # a ROS topic outside the boat's namespace, of a type with dependencies
 ORIGIN = (36.8, -121.8)
 PLANE = LocalTangentPlane(*ORIGIN)
 T0 = 1_000 * 1_000_000_000
@@ -115,6 +122,7 @@ class Probe:
             "command": self.node.create_publisher(RudderCommand, "/atlantis/rudder/command", COMMAND_QOS),
             "state": self.node.create_publisher(ControllerState, "/atlantis/controller/state", COMMAND_QOS),
         }
+        self.point = self.node.create_publisher(PointStamped, POINT_TOPIC, SENSOR_STREAM_QOS)  # nobody's, until asked
         self.step = 0
 
     def publish_all(self):
@@ -140,11 +148,15 @@ class Probe:
                                 failsafe_reason="fix lost 12.0 s", saturated=True, line_id=1)
         state.header.stamp = stamp
         self.pubs["state"].publish(state)
+        point = PointStamped()
+        point.header.stamp, point.header.frame_id = stamp, "map"
+        point.point.x, point.point.y, point.point.z = float(self.step), -2.5, 0.125
+        self.point.publish(point)
 
 
-async def handshake(url: str, want_topics: set[str], timeout_s: float = 30.0):
+async def handshake(url: str, want_topics: set[str], timeout_s: float = 30.0, subprotocol: str = SUBPROTOCOL):
     """Connect; return (socket, serverInfo, {topic: channel}) once every wanted channel is advertised."""
-    ws = await websockets.connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout_s, max_size=None)
+    ws = await websockets.connect(url, subprotocols=[subprotocol], open_timeout=timeout_s, max_size=None)
     info, channels = None, {}
     async with asyncio.timeout(timeout_s):
         while info is None or not want_topics <= set(channels):
@@ -191,7 +203,8 @@ def line_1_active(got) -> bool:
 @pytest.fixture
 def bridge(ros_context):
     node = FoxgloveBridgeNode(context=ros_context, parameter_overrides=[
-        Parameter("port", value=0), Parameter("lines", value=mission()), Parameter("map_period_s", value=0.0)])
+        Parameter("port", value=0), Parameter("lines", value=mission()), Parameter("map_period_s", value=0.0),
+        Parameter("graph_period_s", value=0.2)])
     probe = Probe(ros_context)
     spinner = Spinner(ros_context, [node, probe.node])
     try:
@@ -252,6 +265,119 @@ def test_channels_advertised_and_messages_flow(bridge):
     lines = line_geojson(everything[live_view.LINE_TOPIC][-1][1])  # the track errors made line 1 active
     assert [f["properties"]["line_id"] for f in lines["features"]] == [1, 2]
     assert [f["properties"]["active"] for f in lines["features"]] == [True, False]
+
+
+def decode(channel: dict, payload: bytes):
+    """A ROS channel's CDR payload, decoded by rosbags from the channel's advertised schema alone (an empty store)."""
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg(channel["schema"], channel["schemaName"]))
+    return store.deserialize_cdr(payload, channel["schemaName"])
+
+
+def wait_for(condition, what: str, timeout_s: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, what
+        time.sleep(0.01)  # waiting on a condition; the spinner thread does the work
+
+
+@pytest.mark.parametrize("subprotocol", SUBPROTOCOLS)
+def test_ros_topics_are_channels_with_their_cdr_and_schema(bridge, subprotocol):
+    """Each subprotocol connects; a ROS topic in and one beyond the boat's namespace are ros2msg/cdr channels,
+    relayed only while subscribed; their payloads decode, with the schema advertised, to what was published;
+    a curated channel still flows beside them."""
+    node, probe = bridge
+    ros_topics = {POINT_TOPIC, "/atlantis/track_error"}
+
+    async def session():
+        ws, info, channels = await handshake(f"ws://127.0.0.1:{node.port}", LIVE_TOPICS | ros_topics,
+                                             subprotocol=subprotocol)
+        try:
+            assert ws.subprotocol == subprotocol and info["name"] == "atlantis"
+            assert not node.relay.subscriptions  # advertised, not subscribed: nobody asked yet
+            wanted = [POINT_TOPIC, "/atlantis/track_error", live_view.CROSS_TRACK_TOPIC]
+            subscriptions = {i + 1: topic for i, topic in enumerate(wanted)}
+            await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": sub_id, "channelId": channels[topic]["id"]} for sub_id, topic in subscriptions.items()]}))
+            got = await messages_until(ws, probe, subscriptions, lambda got: all(got.values()))
+            relayed = len(node.relay.subscriptions)
+            await ws.send(json.dumps({"op": "unsubscribe", "subscriptionIds": [1, 2]}))
+            await asyncio.to_thread(wait_for, lambda: not node.relay.subscriptions, "the relay kept its subscriptions")
+            return channels, got, relayed
+        finally:
+            await ws.close()
+
+    channels, got, relayed = asyncio.run(session())
+    assert relayed == 2
+    point_channel, error_channel = channels[POINT_TOPIC], channels["/atlantis/track_error"]
+    for channel, type_name in ((point_channel, "geometry_msgs/msg/PointStamped"),
+                               (error_channel, "atlantis_msgs/msg/TrackError")):
+        assert (channel["encoding"], channel["schemaEncoding"], channel["schemaName"]) == ("cdr", "ros2msg", type_name)
+        assert "=" * 80 + "\nMSG: std_msgs/Header\n" in channel["schema"]
+    log_time, payload = got[POINT_TOPIC][-1]
+    point = decode(point_channel, payload)
+    assert point.header.frame_id == "map" and (point.point.y, point.point.z) == (-2.5, 0.125)
+    assert point.point.x == float(point.point.x) >= 1.0 and log_time > 0
+    sent_ns = T0 + round(point.point.x) * 200_000_000  # the step the probe published it at
+    assert point.header.stamp.sec * 1_000_000_000 + point.header.stamp.nanosec == sent_ns
+    error = decode(error_channel, got["/atlantis/track_error"][-1][1])
+    assert (error.line_id, error.valid, error.cross_track_m, error.position_source) == (
+        1, True, 1.25, TrackError.SOURCE_DEAD_RECKONING)
+    assert error.fix_lost_s == pytest.approx(0.6) and error.azimuth_error_rad == pytest.approx(math.radians(-4.0))
+    assert json.loads(got[live_view.CROSS_TRACK_TOPIC][0][1])["cross_track_m"] == 1.25
+
+
+def test_a_latched_topic_is_relayed_transient_local(bridge):
+    """A transient-local publisher's last message reaches a client that subscribes after it was sent."""
+    node, probe = bridge
+    publisher = probe.node.create_publisher(String, "/latched/note", LATCHED_QOS)
+    publisher.publish(String(data="sent before anyone asked"))
+
+    async def session():
+        ws, _, channels = await handshake(f"ws://127.0.0.1:{node.port}", {"/latched/note"})
+        try:
+            await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": 7, "channelId": channels["/latched/note"]["id"]}]}))
+            async with asyncio.timeout(30.0):
+                while not isinstance(message := await ws.recv(), bytes) or message[0] != 0x01:
+                    pass  # the probe publishes nothing more: only the latched message can come
+            return channels["/latched/note"], message
+        finally:
+            await ws.close()
+
+    channel, message = asyncio.run(session())
+    assert struct.unpack_from("<I", message, 1)[0] == 7
+    assert decode(channel, message[13:]).data == "sent before anyone asked"
+
+
+def test_the_node_s_parameters_get_and_set_over_the_protocol(bridge):
+    node, _ = bridge
+    prefix = "/atlantis/foxglove_bridge."
+
+    async def request(ws, message):
+        await ws.send(json.dumps(message))
+        async with asyncio.timeout(30.0):
+            while True:
+                reply = await ws.recv()
+                if isinstance(reply, str) and json.loads(reply)["op"] == "parameterValues":
+                    return {p["name"]: p["value"] for p in json.loads(reply)["parameters"]}
+
+    async def session():
+        ws, info, _ = await handshake(f"ws://127.0.0.1:{node.port}", set(), subprotocol="foxglove.websocket.v1")
+        try:
+            everything = await request(ws, {"op": "getParameters", "parameterNames": [], "id": "all"})
+            changed = await request(ws, {"op": "setParameters", "id": "set", "parameters": [
+                {"name": prefix + "rudder_angle_period_s", "value": 0.5}, {"name": prefix + "host", "value": "0.0.0.0"}]})
+            return info, everything, changed
+        finally:
+            await ws.close()
+
+    info, everything, changed = asyncio.run(session())
+    assert "parameters" in info["capabilities"]
+    assert everything[prefix + "host"] == "127.0.0.1" and everything[prefix + "graph_period_s"] == 0.2
+    assert everything[prefix + "lines"] == pytest.approx(mission())
+    assert changed == {prefix + "rudder_angle_period_s": 0.5, prefix + "host": "127.0.0.1"}  # host is read-only
+    assert node.p["rudder_angle_period_s"] == 0.5
 
 
 def test_a_mission_guidance_publishes_is_the_map_s_lines(bridge):
@@ -344,14 +470,30 @@ def test_live_view_nodes_run_as_processes(e2e_env, ros_context, tmp_path):
         async def session():
             async with asyncio.timeout(60.0):
                 while True:  # the process may not listen yet
-                    try:
-                        ws, info, channels = await handshake(f"ws://127.0.0.1:{port}", LIVE_TOPICS)
+                    try:  # as an older client would (the front renames its subprotocol for the SDK)
+                        ws, info, channels = await handshake(f"ws://127.0.0.1:{port}", LIVE_TOPICS | {"/atlantis/heading"},
+                                                             subprotocol="foxglove.websocket.v1")
                         break
                     except OSError:
                         graph.check_alive()
                         await asyncio.sleep(0.2)
-            await ws.close()
-            return info, channels
+            try:  # a ROS topic's channel, relayed by the node as it spins in the executor the demo uses
+                await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                    {"id": 3, "channelId": channels["/atlantis/heading"]["id"]}]}))
+                async with asyncio.timeout(60.0):
+                    while True:
+                        msg = Heading(yaw_rad=0.75, yaw_rate_rad_s=0.0)
+                        msg.header.stamp = ns_to_stamp(T0)
+                        heading_pub.publish(msg)
+                        try:
+                            message = await asyncio.wait_for(ws.recv(), timeout=0.2)
+                        except TimeoutError:
+                            continue
+                        if isinstance(message, bytes) and message[0] == 0x01:
+                            break
+            finally:
+                await ws.close()
+            return info, channels, decode(channels["/atlantis/heading"], message[13:])
 
         # what a simulator waiting for its GNC chain's subscribers must count in
         wanted = {**{boat_topic(BOAT_NAMESPACE, t): n for t, n in LIVE_VIEW_SUBSCRIPTIONS.items()}, "/clock": 2}
@@ -361,8 +503,9 @@ def test_live_view_nodes_run_as_processes(e2e_env, ros_context, tmp_path):
             executor.spin_once(timeout_sec=0.1)
         assert {t: probe.count_subscribers(t) for t in wanted} == wanted
 
-        info, channels = asyncio.run(session())
+        info, channels, heading = asyncio.run(session())
         assert info["name"] == "atlantis" and set(channels) >= LIVE_TOPICS
+        assert heading.yaw_rad == 0.75 and channels["/atlantis/heading"]["schemaName"] == "atlantis_msgs/msg/Heading"
         assert 2.0 * math.atan2(imus[0].orientation.z, imus[0].orientation.w) == pytest.approx(0.5)
         codes = graph.stop()
     assert codes == {"standard_views": 0, "foxglove_bridge": 0}

@@ -36,6 +36,7 @@ from typing import Any
 from foxglove.channels import GeoJsonChannel, LocationFixChannel
 from foxglove.messages import GeoJson, LocationFix, LocationFixPositionCovarianceType, Timestamp
 from foxglove.websocket import Capability
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
@@ -82,6 +83,8 @@ PARAMETERS = (
     ParameterSpec("graph_period_s", 2.0, "the ROS graph's topics are looked up (new ones advertised, gone ones "
                   "unadvertised) once per this much time, s (read-only: the timer is set at start)",
                   0.1, 3600.0, read_only=True),
+    ParameterSpec("subscribe_period_s", 0.1, "a client's subscription to a ROS topic's channel is made (or dropped) "
+                  "within this much time, s (read-only: the timer is set at start)", 0.01, 10.0, read_only=True),
 )
 
 
@@ -133,7 +136,9 @@ class FoxgloveBridgeNode(Node):
         self.create_subscription(ControllerState, "controller/state", self.on_controller_state, VIEW_INPUT_QOS)
         self.create_subscription(Mission, "mission", self.on_mission, LATCHED_QOS)
         self.relay.discover()
-        self.create_timer(float(self.p["graph_period_s"]), self.relay.discover)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)  # housekeeping: runs in a simulation whose clock waits too
+        self.create_timer(float(self.p["graph_period_s"]), self.relay.discover, clock=steady)
+        self.create_timer(float(self.p["subscribe_period_s"]), self.relay.reconcile, clock=steady)
         self.get_logger().info(f"Foxglove WebSocket server on ws://{host}:{self.port} ({len(self.lines)} mission lines)")
 
     def on_shutdown(self) -> None:

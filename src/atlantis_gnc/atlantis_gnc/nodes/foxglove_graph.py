@@ -7,8 +7,10 @@ schema of :func:`atlantis_gnc.core.views.ros2msg.message_definition` read from
 the installed ``share/<pkg>/msg``), unadvertises a topic gone from the graph,
 and holds a raw subscription (the CDR bytes as received, logged as they are)
 only while at least one client subscribes to the channel. The SDK's listener
-callbacks run on its own thread: they record who subscribes and wake the
-node's executor (a guard condition), which makes and drops the subscriptions.
+callbacks run on its own thread: they record who subscribes, and the node's
+executor makes and drops the subscriptions at its next :meth:`RosTopicRelay.reconcile`
+(a short timer of the node's: the EventsExecutor the nodes spin in has no
+guard conditions, and rclpy entities are made on the executor's thread only).
 
 Nothing is excluded: the bridge publishes no ROS topic but rclpy's own
 (``/rosout``, ``/parameter_events``) and logs nothing per relayed message, so no
@@ -87,7 +89,7 @@ class RosTopicRelay:
         self.schemas: dict[str, tuple[bytes, Any] | None] = {}  # type -> (schema, class); None: cannot
         self.lock = threading.Lock()
         self.demand: dict[int, set[int]] = {}  # channel id -> ids of the clients subscribed (the SDK's thread)
-        self.wake = node.create_guard_condition(self.reconcile)
+        self.changed = False  # a client (un)subscribed since the last reconcile
 
     def discover(self) -> None:
         """Advertise the graph's new topics, unadvertise those gone; then subscribe as clients ask."""
@@ -104,7 +106,7 @@ class RosTopicRelay:
                     name=type_name, encoding="ros2msg", data=resolved[0]))
                 self.channels[(topic, type_name)] = channel
                 self.keys[channel.id()] = (topic, type_name)
-        self.reconcile()
+        self.reconcile(always=True)
 
     def _schema(self, type_name: str) -> tuple[bytes, Any] | None:
         if type_name not in self.schemas:
@@ -120,18 +122,22 @@ class RosTopicRelay:
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         with self.lock:
             self.demand.setdefault(channel.id, set()).add(client.id)
-        self.wake.trigger()
+            self.changed = True
 
     def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
         with self.lock:
             self.demand.get(channel.id, set()).discard(client.id)
-        self.wake.trigger()
+            self.changed = True
 
     # --- the executor's thread ---------------------------------------------------
 
-    def reconcile(self) -> None:
-        """A raw subscription for each relayed channel some client subscribes to, none for the others."""
+    def reconcile(self, *, always: bool = False) -> None:
+        """A raw subscription for each relayed channel some client subscribes to, none for the others
+        (nothing to do, and nothing done, unless a client (un)subscribed since the last call or `always`)."""
         with self.lock:
+            if not (self.changed or always):
+                return
+            self.changed = False
             wanted = {channel_id for channel_id, clients in self.demand.items() if clients}
         for channel_id in sorted(wanted - set(self.subscriptions)):
             if channel_id in self.keys:
