@@ -79,7 +79,11 @@ def catalogue(tmp: Path) -> list:
         NodeEntry("atlantis_gnc", "ilos_controller", ilos_controller.IlosControllerNode, ilos_controller.PARAMETERS),
         NodeEntry("atlantis_gnc", "standard_views", standard_views.StandardViewsNode, standard_views.PARAMETERS),
         NodeEntry("atlantis_gnc", "foxglove_bridge", foxglove_bridge.FoxgloveBridgeNode, foxglove_bridge.PARAMETERS,
-                  {"port": 0}),
+                  {"port": 0},
+                  note="Besides these (the curated live view), every topic of the graph is a Foxglove channel, and "
+                       "the bridge subscribes to one (CDR as received; best effort and volatile, or transient local "
+                       "when every publisher is) only while a Foxglove client subscribes to its channel; none at "
+                       "start, so none listed."),
         NodeEntry("atlantis_gnc", "recorder", recorder.RecorderNode, recorder.PARAMETERS, {"output": str(tmp / "bag")},
                   note="Subscribes to each topic of its `topics` parameter once the topic's type is seen in the graph, "
                        "with the QoS its publishers offer; none at start, so none listed."),
