@@ -82,8 +82,9 @@ def catalogue(tmp: Path) -> list:
                   {"port": 0},
                   note="Besides these (the curated live view), every topic of the graph is a Foxglove channel, and "
                        "the bridge subscribes to one (CDR as received; best effort and volatile, or transient local "
-                       "when every publisher is) only while a Foxglove client subscribes to its channel; none at "
-                       "start, so none listed."),
+                       "when every publisher is) only while a Foxglove client subscribes to its channel, and calls "
+                       "any service of the graph for a client (a ROS client made at the first call); none at start, "
+                       "so none listed."),
         NodeEntry("atlantis_gnc", "recorder", recorder.RecorderNode, recorder.PARAMETERS, {"output": str(tmp / "bag")},
                   note="Subscribes to each topic of its `topics` parameter once the topic's type is seen in the graph, "
                        "with the QoS its publishers offer; none at start, so none listed."),

@@ -30,6 +30,7 @@ from rclpy.parameter import Parameter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 from std_msgs.msg import String
+from std_srvs.srv import SetBool
 
 from atlantis_gnc.core.navigation import LocalTangentPlane
 from atlantis_gnc.core.views import live_view
@@ -267,11 +268,20 @@ def test_channels_advertised_and_messages_flow(bridge):
     assert [f["properties"]["active"] for f in lines["features"]] == [True, False]
 
 
-def decode(channel: dict, payload: bytes):
-    """A ROS channel's CDR payload, decoded by rosbags from the channel's advertised schema alone (an empty store)."""
+def typestore(schema: str, schema_name: str):
+    """rosbags' types from an advertised ros2msg schema alone (an empty store), and the root type's name there
+    (rosbags names a service's ``pkg/srv/Type_Request`` ``pkg/srv/msg/Type_Request``)."""
     store = get_typestore(Stores.EMPTY)
-    store.register(get_types_from_msg(channel["schema"], channel["schemaName"]))
-    return store.deserialize_cdr(payload, channel["schemaName"])
+    types = get_types_from_msg(schema, schema_name)
+    store.register(types)
+    package, _, name = schema_name.partition("/")
+    return store, next(t for t in types if t.startswith(package + "/") and t.endswith("/" + name.rpartition("/")[2]))
+
+
+def decode(channel: dict, payload: bytes):
+    """A ROS channel's CDR payload, decoded by rosbags from the channel's advertised schema alone."""
+    store, name = typestore(channel["schema"], channel["schemaName"])
+    return store.deserialize_cdr(payload, name)
 
 
 def wait_for(condition, what: str, timeout_s: float = 20.0) -> None:
@@ -348,6 +358,49 @@ def test_a_latched_topic_is_relayed_transient_local(bridge):
     channel, message = asyncio.run(session())
     assert struct.unpack_from("<I", message, 1)[0] == 7
     assert decode(channel, message[13:]).data == "sent before anyone asked"
+
+
+def test_a_ros_service_is_called_from_foxglove_with_cdr(bridge):
+    """A service of the graph is advertised with ros2msg request and response schemas; a call, encoded from the
+    request schema alone, reaches the ROS server, and the answer decodes with the response schema."""
+    node, probe = bridge
+    asked: list[bool] = []
+
+    def toggle(request, response):
+        asked.append(request.data)
+        response.success, response.message = True, f"set to {request.data}"
+        return response
+
+    probe.node.create_service(SetBool, "/elsewhere/toggle", toggle)
+
+    async def session():
+        ws, _, _ = await handshake(f"ws://127.0.0.1:{node.port}", set(), subprotocol="foxglove.websocket.v1")
+        try:
+            async with asyncio.timeout(30.0):
+                service = None
+                while service is None:
+                    reply = await ws.recv()
+                    if isinstance(reply, str) and json.loads(reply)["op"] == "advertiseServices":
+                        service = next((s for s in json.loads(reply)["services"] if s["name"] == "/elsewhere/toggle"),
+                                       None)
+                store, name = typestore(service["request"]["schema"], service["request"]["schemaName"])
+                payload = store.serialize_cdr(store.types[name](data=True), name)
+                await ws.send(struct.pack("<BIII", 0x02, service["id"], 42, 3) + b"cdr" + payload)
+                while not isinstance(answer := await ws.recv(), bytes) or answer[0] != 0x03:
+                    pass
+            return service, answer
+        finally:
+            await ws.close()
+
+    service, answer = asyncio.run(session())
+    assert service["type"] == "std_srvs/srv/SetBool"
+    assert (service["request"]["schemaEncoding"], service["request"]["encoding"]) == ("ros2msg", "cdr")
+    _, service_id, call_id, n = struct.unpack_from("<BIII", answer)
+    assert (service_id, call_id, answer[13:13 + n]) == (service["id"], 42, b"cdr")
+    assert service["response"]["schemaName"] == "std_srvs/srv/SetBool_Response"
+    store, name = typestore(service["response"]["schema"], service["response"]["schemaName"])
+    decoded = store.deserialize_cdr(answer[13 + n:], name)
+    assert asked == [True] and (decoded.success, decoded.message) == (True, "set to True")
 
 
 def test_the_node_s_parameters_get_and_set_over_the_protocol(bridge):

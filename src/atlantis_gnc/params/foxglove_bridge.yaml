@@ -12,4 +12,4 @@
     map_period_s: 1.0            # s of fix time between track / line updates
     rudder_angle_period_s: 0.1   # s between plotted rudder angles (the sensor sends 100 Hz)
     graph_period_s: 2.0          # s between looks at the ROS graph (every topic is a channel)
-    subscribe_period_s: 0.1      # s at most between a client subscribing to a ROS topic and the relay subscribing
+    subscribe_period_s: 0.1      # s at most between a client's subscription or service call and the relay acting on it

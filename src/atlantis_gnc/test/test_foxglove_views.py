@@ -112,3 +112,23 @@ def test_refusals_and_partial_heads_are_left_alone():
     assert upstream_request(partial) == Handshake(partial, None) and offered_subprotocols(partial) == ()
     assert ws_subprotocol.UPSTREAM_SUBPROTOCOL in ws_subprotocol.SDK_SUBPROTOCOLS
     assert "wstring" in ros2msg.PRIMITIVE_TYPES
+
+
+def test_a_service_s_request_and_response_schemas_are_its_halves_with_their_dependencies():
+    srv = "# set a thing\nLeaf leaf\nbool data\n---\nbool success\nstd_msgs/Header header\n"
+    request, response = ros2msg.service_definitions("pkg/srv/Set", srv, read)
+    assert request == ("# set a thing\nLeaf leaf\nbool data\n" + f"\n{SEPARATOR}\nMSG: pkg/Leaf\n" + FILES[("pkg", "Leaf")]
+                       + f"\n{SEPARATOR}\nMSG: builtin_interfaces/Time\n" + FILES[("builtin_interfaces", "Time")])
+    assert response == ("bool success\nstd_msgs/Header header\n" + f"\n{SEPARATOR}\nMSG: std_msgs/Header\n"
+                        + FILES[("std_msgs", "Header")] + f"\n{SEPARATOR}\nMSG: builtin_interfaces/Time\n"
+                        + FILES[("builtin_interfaces", "Time")])
+    assert ros2msg.service_definitions("std_srvs/srv/Empty", "---\n", read) == ("", "")
+
+
+def test_service_errors_say_what_was_expected():
+    with pytest.raises(MessageDefinitionError, match="no '---' line"):
+        ros2msg.service_definitions("pkg/srv/Set", "bool data\n", read)
+    with pytest.raises(MessageDefinitionError, match="expected a service type"):
+        ros2msg.split_service_name("pkg/msg/Set")
+    with pytest.raises(MessageDefinitionError, match="pkg/msg/Gone: no such file"):
+        ros2msg.service_definitions("pkg/srv/Set", "pkg/Gone g\n---\n", read)

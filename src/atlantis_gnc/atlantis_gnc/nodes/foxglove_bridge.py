@@ -14,8 +14,8 @@ Serves      ws://<host>:<port> (127.0.0.1:8765 by default: this machine only), s
             lines with the active one (foxglove.GeoJson), the cross-track and rudder
             plots and the controller state (JSON with a JSON Schema);
             and every ROS topic of the graph as foxglove_bridge serves it (foxglove_graph:
-            CDR as received, ros2msg schema, subscribed only while a client is), and
-            this node's parameters (get and set)
+            CDR as received, ros2msg schema, subscribed only while a client is), every
+            ROS service (foxglove_services: CDR calls), this node's parameters (get, set)
 
 Open it in the Foxglove app: Open connection -> Foxglove WebSocket ->
 ws://localhost:8765, then Layout -> Import from file -> foxglove/atlantis_layout.json.
@@ -44,6 +44,7 @@ import foxglove
 from atlantis_gnc.core.views import TrackHistory, live_view, mission_lines
 from atlantis_gnc.nodes.foxglove_front import SubprotocolFront
 from atlantis_gnc.nodes.foxglove_graph import BridgeListener, NodeParameters, RosTopicRelay
+from atlantis_gnc.nodes.foxglove_services import RosServiceRelay
 from atlantis_gnc.nodes.standard_views import VIEW_INPUT_QOS
 from atlantis_msgs.msg import ControllerState, Mission, RudderAngle, RudderCommand, TrackError
 from atlantis_ros.graph import NodeSpec
@@ -83,8 +84,8 @@ PARAMETERS = (
     ParameterSpec("graph_period_s", 2.0, "the ROS graph's topics are looked up (new ones advertised, gone ones "
                   "unadvertised) once per this much time, s (read-only: the timer is set at start)",
                   0.1, 3600.0, read_only=True),
-    ParameterSpec("subscribe_period_s", 0.1, "a client's subscription to a ROS topic's channel is made (or dropped) "
-                  "within this much time, s (read-only: the timer is set at start)", 0.01, 10.0, read_only=True),
+    ParameterSpec("subscribe_period_s", 0.1, "a client's subscription to a ROS topic's channel (or its service call) "
+                  "is acted on within this much time, s (read-only: the timer is set at start)", 0.01, 10.0, read_only=True),
 )
 
 
@@ -110,12 +111,14 @@ class FoxgloveBridgeNode(Node):
                        "missions": 0}
 
         self.fox_context = foxglove.Context()
-        self.relay = RosTopicRelay(self, self.fox_context)
+        self.relay, self.service_relay = RosTopicRelay(self, self.fox_context), RosServiceRelay(self)
         host, port = str(self.p["host"]), int(self.p["port"])
         try:  # the SDK's server on a private port, behind the front that takes both subprotocols
             self.server = foxglove.start_server(
                 name=str(self.p["server_name"]), host="127.0.0.1", port=0, context=self.fox_context,
-                capabilities=[Capability.Parameters], server_listener=BridgeListener(self.relay, NodeParameters(self)))
+                capabilities=[Capability.Parameters, Capability.Services], supported_encodings=["cdr"],
+                server_listener=BridgeListener(self.relay, NodeParameters(self)))
+            self.service_relay.server = self.server
             self.front = SubprotocolFront(host=host, port=port, upstream_port=int(self.server.port))
         except Exception as exc:  # the SDK raises its own error types; say what failed, in one line
             if hasattr(self, "server"):
@@ -135,11 +138,21 @@ class FoxgloveBridgeNode(Node):
         self.create_subscription(RudderCommand, "rudder/command", self.on_rudder_command, VIEW_INPUT_QOS)
         self.create_subscription(ControllerState, "controller/state", self.on_controller_state, VIEW_INPUT_QOS)
         self.create_subscription(Mission, "mission", self.on_mission, LATCHED_QOS)
-        self.relay.discover()
+        self.discover()
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # housekeeping: runs in a simulation whose clock waits too
-        self.create_timer(float(self.p["graph_period_s"]), self.relay.discover, clock=steady)
-        self.create_timer(float(self.p["subscribe_period_s"]), self.relay.reconcile, clock=steady)
+        self.create_timer(float(self.p["graph_period_s"]), self.discover, clock=steady)
+        self.create_timer(float(self.p["subscribe_period_s"]), self.serve_requests, clock=steady)
         self.get_logger().info(f"Foxglove WebSocket server on ws://{host}:{self.port} ({len(self.lines)} mission lines)")
+
+    def discover(self) -> None:
+        """The graph's topics and services as channels and services, new ones added, gone ones removed."""
+        self.relay.discover()
+        self.service_relay.discover()
+
+    def serve_requests(self) -> None:
+        """What clients asked since the last call: subscriptions to ROS topics, service calls."""
+        self.relay.reconcile()
+        self.service_relay.tick()
 
     def on_shutdown(self) -> None:
         self.front.stop()
@@ -147,8 +160,9 @@ class FoxgloveBridgeNode(Node):
 
     def destroy_node(self) -> None:
         self.front.stop()
-        self.relay.close()
         self.server.stop()
+        self.relay.close()
+        self.service_relay.close()
         super().destroy_node()  # type: ignore[no-untyped-call]  # rclpy's Node.destroy_node is unannotated
 
     def _log(self, topic: str, payload: dict[str, Any], stamp_ns: int) -> None:

@@ -25,7 +25,8 @@ from collections.abc import Callable
 
 from atlantis_gnc.core.common.errors import MessageDefinitionError
 
-__all__ = ["PRIMITIVE_TYPES", "SEPARATOR", "split_type_name", "msg_dependencies", "message_definition"]
+__all__ = ["PRIMITIVE_TYPES", "SEPARATOR", "split_type_name", "msg_dependencies", "message_definition",
+           "split_service_name", "service_definitions"]
 
 PRIMITIVE_TYPES = frozenset({
     "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
@@ -86,17 +87,52 @@ def message_definition(type_name: str, read: MsgReader) -> str:
     MessageDefinitionError
         If `type_name` or a dependency is not a message type, or `read` cannot find its .msg file.
     """
+    package, message = split_type_name(type_name)
+    return _with_dependencies(read(package, message), package, read)
+
+
+def _with_dependencies(root_text: str, root_package: str, read: MsgReader) -> str:
     seen: set[tuple[str, str]] = set()
 
-    def text_of(name: str) -> str:
-        package, message = split_type_name(name)
-        text = read(package, message)
+    def expand(text: str, package: str) -> str:
         for dependency in msg_dependencies(text, package):
             key = split_type_name(dependency)
             if key in seen:
                 continue
             seen.add(key)
-            text += f"\n{SEPARATOR}\nMSG: {dependency}\n" + text_of(dependency)
+            text += f"\n{SEPARATOR}\nMSG: {dependency}\n" + expand(read(*key), key[0])
         return text
 
-    return text_of(type_name)
+    return expand(root_text, root_package)
+
+
+def split_service_name(type_name: str) -> tuple[str, str]:
+    """``(package, service)`` of a service type named ``pkg/srv/Service``.
+
+    Raises
+    ------
+    MessageDefinitionError
+        If the name is not of that form.
+    """
+    parts = type_name.split("/")
+    if len(parts) != 3 or parts[1] != "srv" or not all(part.replace("_", "a").isalnum() for part in parts):
+        raise MessageDefinitionError(f"{type_name!r}: expected a service type 'pkg/srv/Service'")
+    return parts[0], parts[2]
+
+
+def service_definitions(type_name: str, srv_text: str, read: MsgReader) -> tuple[str, str]:
+    """The ros2msg schemas of a service's request and response (``pkg/srv/Service_Request``, ``_Response``):
+    the two halves of its .srv text `srv_text` (split at the line ``---``), each with its dependencies.
+
+    Raises
+    ------
+    MessageDefinitionError
+        If `type_name` is not a service type, `srv_text` has no ``---`` line, or a dependency cannot be read.
+    """
+    package, service = split_service_name(type_name)
+    lines = srv_text.splitlines(keepends=True)
+    cut = [i for i, line in enumerate(lines) if line.strip() == "---"]
+    if not cut:
+        raise MessageDefinitionError(f"{type_name}: its .srv has no '---' line between request and response")
+    request, response = "".join(lines[:cut[0]]), "".join(lines[cut[0] + 1:])
+    return _with_dependencies(request, package, read), _with_dependencies(response, package, read)
