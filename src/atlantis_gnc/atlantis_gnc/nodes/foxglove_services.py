@@ -65,6 +65,7 @@ class RosServiceRelay:
         self.node = node
         self.server: WebSocketServer | None = None  # set once the server runs (it needs the listener first)
         self.advertised: dict[str, str] = {}  # service -> type
+        self.refused: set[str] = set()  # services the SDK would not take
         self.types: dict[str, Any] = {}  # type -> service class, or None: cannot
         self.clients: dict[str, RosClient] = {}
         self.lock = threading.Lock()
@@ -77,19 +78,28 @@ class RosServiceRelay:
         graph = {name: types[0] for name, types in self.node.get_service_names_and_types() if len(types) == 1}
         gone = [name for name, type_name in self.advertised.items() if graph.get(name) != type_name]
         if gone:
-            self.server.remove_services(gone)
+            self.server.remove_services(gone)  # names it advertised: nothing to refuse
             for name in gone:
                 del self.advertised[name]
                 client = self.clients.pop(name, None)
                 if client is not None:
                     self.node.destroy_client(client)
-        new = []
-        for name, type_name in sorted(graph.items()):
-            if name not in self.advertised and self._resolve(type_name) is not None:
-                new.append(self._service(name, type_name))
-                self.advertised[name] = type_name
-        if new:
-            self.server.add_services(new)
+        new = {name: type_name for name, type_name in sorted(graph.items())
+               if name not in self.advertised and name not in self.refused and self._resolve(type_name) is not None}
+        if not new:
+            return
+        services = {name: self._service(name, type_name) for name, type_name in new.items()}
+        try:
+            self.server.add_services(list(services.values()))
+            self.advertised.update(new)
+        except Exception:  # the SDK raises its own error types: find the one it refuses, offer the others
+            for name, service in services.items():
+                try:
+                    self.server.add_services([service])
+                    self.advertised[name] = new[name]
+                except Exception as exc:  # as above; a refused service must not stop the node
+                    self.refused.add(name)
+                    self.node.get_logger().warning(f"service not offered to Foxglove: {name}: {exc}")
 
     def _resolve(self, type_name: str) -> Any:
         if type_name not in self.types:
