@@ -3,6 +3,8 @@ subprotocol front's handshake rewriting (atlantis_gnc.core.views.ws_subprotocol)
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -132,3 +134,11 @@ def test_service_errors_say_what_was_expected():
         ros2msg.split_service_name("pkg/msg/Set")
     with pytest.raises(MessageDefinitionError, match="pkg/msg/Gone: no such file"):
         ros2msg.service_definitions("pkg/srv/Set", "pkg/Gone g\n---\n", read)
+
+
+def test_these_cores_import_neither_rclpy_nor_foxglove():
+    code = ("import sys, atlantis_gnc.core.views.ros2msg, atlantis_gnc.core.views.ws_subprotocol\n"
+            "bad = [m for m in sys.modules if m.startswith(('rclpy', 'foxglove', 'asyncio')) or m.endswith('_msgs')]\n"
+            "print(bad); sys.exit(1 if bad else 0)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -2,6 +2,8 @@
 
 - :mod:`.views`           standard messages (Imu, Odometry, Path) from the boat's samples
 - :mod:`.live_view`       the Foxglove channels and the layout of the live view
+- :mod:`.ros2msg`         a ROS type's ros2msg schema (its .msg text and its dependencies'), as foxglove_bridge sends it
+- :mod:`.ws_subprotocol`  the Foxglove server front's handshake: foxglove.websocket.v1 clients on foxglove-sdk
 """
 
 from .views import (
