@@ -337,6 +337,28 @@ def test_ros_topics_are_channels_with_their_cdr_and_schema(bridge, subprotocol):
     assert json.loads(got[live_view.CROSS_TRACK_TOPIC][0][1])["cross_track_m"] == 1.25
 
 
+def test_a_topic_gone_from_the_graph_is_unadvertised(bridge):
+    node, probe = bridge
+    publisher = probe.node.create_publisher(String, "/elsewhere/brief", COMMAND_QOS)
+
+    async def session():
+        ws, _, channels = await handshake(f"ws://127.0.0.1:{node.port}", {"/elsewhere/brief"})
+        try:
+            probe.node.destroy_publisher(publisher)
+            async with asyncio.timeout(30.0):
+                while True:
+                    reply = await ws.recv()
+                    data = json.loads(reply) if isinstance(reply, str) else {}
+                    if data.get("op") == "unadvertise" and channels["/elsewhere/brief"]["id"] in data["channelIds"]:
+                        return channels
+        finally:
+            await ws.close()
+
+    channels = asyncio.run(session())
+    assert channels["/elsewhere/brief"]["schemaName"] == "std_msgs/msg/String"
+    assert ("/elsewhere/brief", "std_msgs/msg/String") not in node.relay.channels
+
+
 def test_a_latched_topic_is_relayed_transient_local(bridge):
     """A transient-local publisher's last message reaches a client that subscribes after it was sent."""
     node, probe = bridge

@@ -138,7 +138,8 @@ class RosTopicRelay:
             if not (self.changed or always):
                 return
             self.changed = False
-            wanted = {channel_id for channel_id, clients in self.demand.items() if clients}
+            self.demand = {channel_id: clients for channel_id, clients in self.demand.items() if clients}
+            wanted = set(self.demand)
         for channel_id in sorted(wanted - set(self.subscriptions)):
             if channel_id in self.keys:
                 self._subscribe(channel_id)
