@@ -36,7 +36,8 @@ class SubprotocolFront:
 
     def __init__(self, *, host: str, port: int, upstream_port: int) -> None:
         self.upstream_port = upstream_port
-        self.sock = socket.create_server((host, port), reuse_port=False)
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET  # "::" binds every IPv6 (and mapped IPv4) address
+        self.sock = socket.create_server((host, port), family=family)
         self.port = int(self.sock.getsockname()[1])
         self.loop = asyncio.new_event_loop()
         self.tasks: set[asyncio.Task[None]] = set()
