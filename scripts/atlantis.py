@@ -85,7 +85,10 @@ def ensure_venv() -> None:
     say("installing the pinned packages of requirements.lock (first time: about a minute)")
     started = time.monotonic()
     subprocess.run(
-        [str(venv_python()), "-m", "pip", "install", "--disable-pip-version-check", "-q", "-r", str(LOCK)],
+        # --no-compile: byte-compiling every installed module (Ray's and SciPy's thousands) costs more than the
+        # lazy compilation of the ones a run imports
+        [str(venv_python()), "-m", "pip", "install", "--disable-pip-version-check", "--no-compile", "-q", "-r",
+         str(LOCK)],
         check=True,
     )
     fix_wheel_cmake_paths()

@@ -33,6 +33,9 @@ def step(title: str, cmd: list[str]) -> int:
     return subprocess.run(cmd, cwd=ROOT).returncode
 
 
+SLOWEST_SHOWN = 15
+"""The whole suite's report ends with its slowest tests (pytest --durations): where the suite's time goes."""
+
 WORKERS_ENV = "ATLANTIS_TEST_WORKERS"
 DEFAULT_WORKERS = 2
 
@@ -58,7 +61,7 @@ def pytest_runs(argv: list[str]) -> list[list[str]]:
     workers = xdist_args(argv)
     if argv or not workers:
         return [[*workers, *argv]]
-    return [[*workers, "-m", "not alone"], ["-p", "no:xdist", "-m", "alone"]]
+    return [[*workers, "-m", "not alone", f"--durations={SLOWEST_SHOWN}"], ["-p", "no:xdist", "-m", "alone"]]
 
 
 def main(argv: list[str]) -> int:

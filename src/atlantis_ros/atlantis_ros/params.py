@@ -8,13 +8,17 @@ goes as ros2/demos shows (`demo_nodes_py/parameters/set_parameters_callback.py`)
 the on-set callback checks it (types, ranges, then the node's `check`, which
 raises ValueError to refuse and changes nothing); once rclpy has taken the
 values, the post-set callback updates the values dict and calls the node's
-`apply`, which puts them in force.
+`apply`, which puts them in force. One type rule holds at start and on set: an
+integer where a double is declared is taken as that double (a pre-set
+callback converts it before rclpy checks the descriptor's type), so a file
+value that starts a node is also accepted by ``ros2 param set``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -24,8 +28,12 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from .param_files import dropped_by_rename, params_files_in
+
 __all__ = ["ParameterSpec", "ParameterError", "declare_parameters", "CheckParameters", "ApplyParameters", "READ_ONLY",
-           "with_read_only_reason"]
+           "with_read_only_reason", "renamed_node_parameters"]
+
+USE_SIM_TIME = "use_sim_time"
 
 READ_ONLY = "read-only:"
 """How the description of every read-only parameter gives its reason: `(read-only: the bus is opened at start)`."""
@@ -143,6 +151,18 @@ class ParameterSpec:
         return None
 
 
+def _as_declared_type(param: Parameter, spec: ParameterSpec | None) -> Parameter:
+    """`param` as `spec`'s double or double array when it holds integers (a set of ``2`` for a double is ``2.0``)."""
+    if spec is None:
+        return param
+    if param.type_ == Parameter.Type.INTEGER and isinstance(spec.default, float):
+        return Parameter(param.name, Parameter.Type.DOUBLE, float(param.value))
+    if (param.type_ == Parameter.Type.INTEGER_ARRAY and isinstance(spec.default, (list, tuple)) and spec.default
+            and isinstance(spec.default[0], float)):
+        return Parameter(param.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in param.value])
+    return param
+
+
 def with_read_only_reason(specs: Sequence[ParameterSpec], reason: str) -> tuple[ParameterSpec, ...]:
     """`specs` with `(read-only: reason)` added to each read-only one whose description gives no reason yet."""
     return tuple(
@@ -152,9 +172,41 @@ def with_read_only_reason(specs: Sequence[ParameterSpec], reason: str) -> tuple[
     )
 
 
+def renamed_node_parameters(node: Node, default_name: str, argv: Sequence[str] | None = None) -> dict[str, Any]:
+    """The parameters the process's ``--params-file`` files give `node` under `default_name`, when a rename
+    (``-r __node:=``) left them unmatched; {} when it was not renamed or a section names its new name.
+
+    Logs, as an error, when no section of the files matches the node by
+    either name, and as a warning the sections it takes; sets ``use_sim_time``
+    from them (rclpy declared it before). Raises ParamsFileError
+    (:mod:`atlantis_ros.param_files`) for a file that is not a parameter file.
+    """
+    files = params_files_in(sys.argv if argv is None else argv)
+    actual = node.get_fully_qualified_name()
+    default = f"{node.get_namespace().rstrip('/')}/{default_name}"
+    if not files:
+        return {}
+    renamed = dropped_by_rename(files, default, actual)
+    if len(renamed.unmatched) == len(files):
+        node.get_logger().error(f"no section of the parameter files {', '.join(map(str, files))} matches {actual}: "
+                                "none of their parameters is in force")
+    if actual == default or not renamed.taken:
+        return {}
+    node.get_logger().warning(f"renamed from {default}: taking the parameters of {'; '.join(renamed.taken_from)} "
+                              f"(key a section {actual} or /**/{node.get_name()} to give this node its own)")
+    sim_time = renamed.taken.get(USE_SIM_TIME)
+    if isinstance(sim_time, bool):
+        node.set_parameters([Parameter(USE_SIM_TIME, value=sim_time)])
+    return dict(renamed.taken)
+
+
 def declare_parameters(node: Node, specs: Sequence[ParameterSpec], *, check: CheckParameters | None = None,
-                       apply: ApplyParameters | None = None) -> dict[str, Any]:
+                       apply: ApplyParameters | None = None, default_name: str | None = None) -> dict[str, Any]:
     """Declare `specs` on `node`, check the values given at start, install the on-set check and the post-set apply.
+
+    `default_name` is the node's name before any ``-r __node:=`` rename: a
+    renamed node keeps the parameter file sections of that name
+    (:func:`renamed_node_parameters`), as they would apply under it.
 
     Returns the values by name, a dict that a successful set updates in place
     (a node that reads it at each step is live without `apply`). `check`
@@ -168,12 +220,13 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec], *, check: Che
     by_name = {spec.name: spec for spec in specs}
     values: dict[str, Any] = {}
     node_name = node.get_name()
+    inherited = {} if default_name is None else renamed_node_parameters(node, default_name)
     for spec in specs:
         # Declared untyped and unranged first so that a bad override gets our message, not rclpy's traceback;
         # the real descriptor (type, range, read-only) is set once the value passed.
         loose = ParameterDescriptor(description=spec.description, dynamic_typing=True)
         try:
-            given = node.declare_parameter(spec.name, spec.default, loose).value
+            given = node.declare_parameter(spec.name, inherited.get(spec.name, spec.default), loose).value
         except ParameterException as exc:
             raise ParameterError(node_name, f"parameter {spec.name}: {exc}") from exc
         try:
@@ -194,6 +247,11 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec], *, check: Che
     def ours(params: list[Parameter]) -> dict[str, Any]:
         """The values of the parameters in `params` that are ours, coerced (ValueError: the reason)."""
         return {p.name: by_name[p.name].coerce(p.value) for p in params if p.name in by_name}
+
+    def pre_set(params: list[Parameter]) -> list[Parameter]:
+        """`params` with an integer given for a double (or integers for a double array) made that double, as at
+        start: rclpy would refuse the set by the descriptor's type before the on-set check."""
+        return [_as_declared_type(p, by_name.get(p.name)) for p in params]
 
     def on_set(params: list[Parameter]) -> SetParametersResult:
         try:
@@ -219,6 +277,7 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec], *, check: Che
         if apply is not None:
             apply(values, frozenset(changed))
 
+    node.add_pre_set_parameters_callback(pre_set)
     node.add_on_set_parameters_callback(on_set)
     node.add_post_set_parameters_callback(post_set)
     return values

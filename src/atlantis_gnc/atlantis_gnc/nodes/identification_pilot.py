@@ -30,6 +30,9 @@ from atlantis_ros.stamps import stamp_to_ns
 
 __all__ = ["IdentificationPilotNode", "main", "PARAMETERS"]
 
+NODE_NAME = "identification_pilot"
+"""The node's name; renamed (``-r __node:=``), it still takes its parameter file sections."""
+
 PARAMETERS = with_read_only_reason((
     ParameterSpec("rudder_rate_deg_s", 25.0, "slew rate of the passes (the actuator's maximum), deg/s", 1.0, 60.0, read_only=True),
     ParameterSpec("rudder_limit_deg", 15.0, "the pilot does not slew the rudder beyond this (off the 25 deg stops), deg",
@@ -47,8 +50,8 @@ PARAMETERS = with_read_only_reason((
 
 class IdentificationPilotNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("identification_pilot", **in_boat_namespace(node_options))
-        p = declare_parameters(self, PARAMETERS)
+        super().__init__(NODE_NAME, **in_boat_namespace(node_options))
+        p = declare_parameters(self, PARAMETERS, default_name=NODE_NAME)
         self.pilot = IdentificationPilot(PilotParameters(
             rudder_rate_rad_s=math.radians(p["rudder_rate_deg_s"]), rudder_limit_rad=math.radians(p["rudder_limit_deg"]),
             hold_min_s=p["hold_min_s"], hold_max_s=p["hold_max_s"], cross_track_excursion_m=p["cross_track_excursion_m"],

@@ -57,6 +57,9 @@ _LIVE = " (live)"
 _FILE = "read-only: the controller file is loaded at start"
 _HOLD = "read-only: the heading hold is designed at start"
 
+NODE_NAME = "lqg_controller"
+"""The node's name; renamed (``-r __node:=``), it still takes its parameter file sections."""
+
 PARAMETERS = (
     ParameterSpec("controller_file", "", f"controller file written by `design` (YAML) ({_FILE})", read_only=True),
     ParameterSpec("stale_after_s", 0.5, "a track error older than this when it arrives is not used (the hold, then the safe "
@@ -116,8 +119,8 @@ def control_input(msg: TrackError) -> ControlInput:
 
 class LqgControllerNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("lqg_controller", **in_boat_namespace(node_options))
-        p = declare_parameters(self, PARAMETERS, check=self.check_parameters, apply=self.apply_parameters)
+        super().__init__(NODE_NAME, **in_boat_namespace(node_options))
+        p = declare_parameters(self, PARAMETERS, check=self.check_parameters, apply=self.apply_parameters, default_name=NODE_NAME)
         if not p["controller_file"]:
             raise ValueError("parameter controller_file is required (a file written by `design`)")
         try:

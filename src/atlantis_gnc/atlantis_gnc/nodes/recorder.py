@@ -11,7 +11,10 @@ offers the same QoS. The bag says `ros_distro: jazzy`.
 Time: messages are logged at their receive time on the node's clock (sim
 time under use_sim_time). Messages that arrive before the clock is valid (no
 /clock yet: time 0) are held and logged at the first valid time, so no bag
-begins in 1970 with a gap before its first real sample.
+begins in 1970 with a gap before its first real sample. A message whose
+header stamp is 0 (stamped before its node had a valid time) is not written,
+nor one stamped before `record_from_s`; the bag's custom data counts both
+(`atlantis.skipped_unstamped`, `atlantis.skipped_before_record_from`).
 
 Crash safety (core/recording/bag_writer.py): the bag is flushed every
 `flush_period_s` (wall), metadata.yaml with it: a recorder killed by SIGKILL
@@ -55,6 +58,9 @@ IDENTIFICATION_TOPICS = [
 ]
 """What an identification pass needs, and the raw sensors behind it."""
 
+NODE_NAME = "recorder"
+"""The node's name; renamed (``-r __node:=``), it still takes its parameter file sections."""
+
 PARAMETERS = with_read_only_reason((
     ParameterSpec("output", "", "bag directory to create (must not exist)", read_only=True),
     ParameterSpec("storage", "mcap", "rosbag2 storage: mcap or sqlite3 (both readable after a crash)", read_only=True),
@@ -80,8 +86,8 @@ PARAMETERS = with_read_only_reason((
 
 class RecorderNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("recorder", **in_boat_namespace(node_options))
-        p = declare_parameters(self, PARAMETERS)
+        super().__init__(NODE_NAME, **in_boat_namespace(node_options))
+        p = declare_parameters(self, PARAMETERS, default_name=NODE_NAME)
         if not p["output"]:
             raise ValueError("parameter output (the bag directory) is required")
         if p["storage"] not in STORAGES:
@@ -100,6 +106,7 @@ class RecorderNode(Node):
         self.closed = False
         self.record_from_ns = round(p["record_from_s"] * 1e9)
         self.skipped = 0
+        self.unstamped = 0
         self.gate: ClockGate[tuple[Connection, str, bytes]] = ClockGate(p["max_held_messages"])
         self.flush_period_s = p["flush_period_s"]
         self.last_flush = time.monotonic()
@@ -164,9 +171,14 @@ class RecorderNode(Node):
         def write(data: bytes) -> None:
             if self.closed:
                 return
-            if self.record_from_ns and has_header and header_stamp_ns(data) < self.record_from_ns:
-                self.skipped += 1
-                return
+            if has_header:
+                stamp_ns = header_stamp_ns(data)
+                if stamp_ns == 0:  # stamped before its node had a valid time: no time to file it under
+                    self.unstamped += 1
+                    return
+                if stamp_ns < self.record_from_ns:
+                    self.skipped += 1
+                    return
             self._write(self.gate.offer(self.get_clock().now().nanoseconds, (connection, topic, data)))
             if time.monotonic() - self.last_flush >= self.flush_period_s:
                 self.flush()
@@ -190,6 +202,7 @@ class RecorderNode(Node):
             "atlantis.held_before_clock": str(self.gate.released + len(self.gate.held)),
             "atlantis.dropped_before_clock": str(self.gate.dropped),
             "atlantis.skipped_before_record_from": str(self.skipped),
+            "atlantis.skipped_unstamped": str(self.unstamped),
         })
         try:
             self.writer.flush()
