@@ -68,6 +68,8 @@ from .can_bridge_parameters import PARAMETERS
 __all__ = ["CanBridgeNode", "BusWrapper", "main", "run_bridge", "bridge_switch_interval", "GIL_SWITCH_INTERVAL_S", "PARAMETERS",
            "GPS_FIX_STATUS", "SENSOR_TOPICS"]
 
+NODE_NAME = "can_bridge"  # renamed by -r __node:=, it still takes its parameter file sections
+
 
 class _Timers:
     """BridgeStep's TimerPort (core.bridge_step) over the node's rclpy timers."""
@@ -93,8 +95,9 @@ class CanBridgeNode(Node):
     def __init__(self, *, on_fatal: Callable[[], None] | None = None, **node_options: Any) -> None:
         """`on_fatal` is called (from the dying thread) when the receive thread dies; main() makes the process
         stop and exit non-zero, a test checks the report."""
-        super().__init__("can_bridge", **in_boat_namespace(node_options))
-        p = declare_parameters(self, self.specs, check=self.check_parameters, apply=self.apply_parameters)
+        super().__init__(NODE_NAME, **in_boat_namespace(node_options))
+        p = declare_parameters(self, self.specs, check=self.check_parameters, apply=self.apply_parameters,
+                               default_name=NODE_NAME)
         self.p, self.on_fatal, self.fatal = p, on_fatal, ""
         self.codec = CanCodec(p["dbc_file"] or None)
         self.bus_config = BusConfig(p["interface"], p["channel"], p["bitrate"])

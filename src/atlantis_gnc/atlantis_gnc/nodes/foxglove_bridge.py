@@ -56,6 +56,8 @@ from atlantis_ros.stamps import stamp_to_ns
 
 __all__ = ["FoxgloveBridgeNode", "main", "PARAMETERS", "live_view_nodes", "LIVE_VIEW_SUBSCRIPTIONS"]
 
+NODE_NAME = "foxglove_bridge"  # renamed by -r __node:=, it still takes its parameter file sections
+
 _METRES_PER_DEG = 111_320.0  # along a meridian; only spaces the track's points
 _COVARIANCE_TYPES = {
     NavSatFix.COVARIANCE_TYPE_UNKNOWN: LocationFixPositionCovarianceType.Unknown,
@@ -99,8 +101,8 @@ def _timestamp(stamp_ns: int) -> Timestamp:
 
 class FoxgloveBridgeNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("foxglove_bridge", **in_boat_namespace(node_options))
-        self.p = declare_parameters(self, PARAMETERS)
+        super().__init__(NODE_NAME, **in_boat_namespace(node_options))
+        self.p = declare_parameters(self, PARAMETERS, default_name=NODE_NAME)
         self.lines = [(line.line_id, line.start_latitude_deg, line.start_longitude_deg, line.end_latitude_deg,
                        line.end_longitude_deg) for line in mission_lines(self.p["lines"])]
         self.active_line_id = 0

@@ -30,8 +30,7 @@ from atlantis_ros.stamps import stamp_to_ns
 
 __all__ = ["IdentificationPilotNode", "main", "PARAMETERS"]
 
-NODE_NAME = "identification_pilot"
-"""The node's name; renamed (``-r __node:=``), it still takes its parameter file sections."""
+NODE_NAME = "identification_pilot"  # renamed by -r __node:=, it still takes its parameter file sections
 
 PARAMETERS = with_read_only_reason((
     ParameterSpec("rudder_rate_deg_s", 25.0, "slew rate of the passes (the actuator's maximum), deg/s", 1.0, 60.0, read_only=True),

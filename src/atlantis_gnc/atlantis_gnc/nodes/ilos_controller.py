@@ -34,8 +34,7 @@ __all__ = ["IlosControllerNode", "main", "PARAMETERS"]
 
 _LIVE = " (live)"
 
-NODE_NAME = "ilos_controller"
-"""The node's name; renamed (``-r __node:=``), it still takes its parameter file sections."""
+NODE_NAME = "ilos_controller"  # renamed by -r __node:=, it still takes its parameter file sections
 
 PARAMETERS = (
     ParameterSpec("lookahead_s", 2.5, "ILOS lookahead time: Delta = lookahead_s V, s (0: the fixed lookahead_m)" + _LIVE, 0.0, 30.0),
@@ -59,7 +58,8 @@ _MODES = {"control": RudderCommand.MODE_CONTROL, "turn": RudderCommand.MODE_OPEN
 class IlosControllerNode(Node):
     def __init__(self, **node_options: Any) -> None:
         super().__init__(NODE_NAME, **in_boat_namespace(node_options))
-        p = declare_parameters(self, PARAMETERS, check=self.check_parameters, apply=self.apply_parameters, default_name=NODE_NAME)
+        p = declare_parameters(self, PARAMETERS, check=self.check_parameters, apply=self.apply_parameters,
+                               default_name=NODE_NAME)
         self.p = p
         params = ilos_parameters_from_settings(p)
         self.loop = IlosLoop(params, turn_rudder_angle_rad=math.radians(p["turn_rudder_angle_deg"]),

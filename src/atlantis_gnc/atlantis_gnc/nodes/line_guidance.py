@@ -63,6 +63,8 @@ from atlantis_ros.stamps import ns_to_stamp, stamp_to_ns
 
 __all__ = ["LineGuidanceNode", "main", "PARAMETERS", "to_msg"]
 
+NODE_NAME = "line_guidance"  # renamed by -r __node:=, it still takes its parameter file sections
+
 
 class _MissionService:
     """SetMission in a node and thread of its own: a large request is checked without stalling the GNC steps;
@@ -106,8 +108,9 @@ class _MissionService:
 
 class LineGuidanceNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("line_guidance", **in_boat_namespace(node_options))
-        p = declare_parameters(self, PARAMETERS, check=self.check_parameters, apply=self.apply_parameters)
+        super().__init__(NODE_NAME, **in_boat_namespace(node_options))
+        p = declare_parameters(self, PARAMETERS, check=self.check_parameters, apply=self.apply_parameters,
+                               default_name=NODE_NAME)
         self.p = p
         self.guidance = GuidanceStep.from_parameters(p)
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)

@@ -57,8 +57,7 @@ _LIVE = " (live)"
 _FILE = "read-only: the controller file is loaded at start"
 _HOLD = "read-only: the heading hold is designed at start"
 
-NODE_NAME = "lqg_controller"
-"""The node's name; renamed (``-r __node:=``), it still takes its parameter file sections."""
+NODE_NAME = "lqg_controller"  # renamed by -r __node:=, it still takes its parameter file sections
 
 PARAMETERS = (
     ParameterSpec("controller_file", "", f"controller file written by `design` (YAML) ({_FILE})", read_only=True),
@@ -120,7 +119,8 @@ def control_input(msg: TrackError) -> ControlInput:
 class LqgControllerNode(Node):
     def __init__(self, **node_options: Any) -> None:
         super().__init__(NODE_NAME, **in_boat_namespace(node_options))
-        p = declare_parameters(self, PARAMETERS, check=self.check_parameters, apply=self.apply_parameters, default_name=NODE_NAME)
+        p = declare_parameters(self, PARAMETERS, check=self.check_parameters, apply=self.apply_parameters,
+                               default_name=NODE_NAME)
         if not p["controller_file"]:
             raise ValueError("parameter controller_file is required (a file written by `design`)")
         try:

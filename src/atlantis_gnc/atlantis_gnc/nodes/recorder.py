@@ -58,8 +58,7 @@ IDENTIFICATION_TOPICS = [
 ]
 """What an identification pass needs, and the raw sensors behind it."""
 
-NODE_NAME = "recorder"
-"""The node's name; renamed (``-r __node:=``), it still takes its parameter file sections."""
+NODE_NAME = "recorder"  # renamed by -r __node:=, it still takes its parameter file sections
 
 PARAMETERS = with_read_only_reason((
     ParameterSpec("output", "", "bag directory to create (must not exist)", read_only=True),

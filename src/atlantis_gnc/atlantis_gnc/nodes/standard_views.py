@@ -76,6 +76,8 @@ from atlantis_ros.stamps import ns_to_stamp, stamp_to_ns
 
 __all__ = ["StandardViewsNode", "main", "PARAMETERS", "VIEW_QOS", "VIEW_INPUT_QOS"]
 
+NODE_NAME = "standard_views"  # renamed by -r __node:=, it still takes its parameter file sections
+
 VIEW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 """The views: reliable (rviz's default subscription is reliable; a reliable publisher serves best effort too)."""
 
@@ -94,8 +96,8 @@ def _set_orientation(target: Any, q: Quaternion) -> None:
 
 class StandardViewsNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("standard_views", **in_boat_namespace(node_options))
-        self.p = declare_parameters(self, PARAMETERS, apply=self.apply_parameters)
+        super().__init__(NODE_NAME, **in_boat_namespace(node_options))
+        self.p = declare_parameters(self, PARAMETERS, apply=self.apply_parameters, default_name=NODE_NAME)
         self.lines: dict[int, GeoLine] = {line.line_id: line for line in mission_lines(self.p["lines"])}
         self.frame: MapFrame | None = map_frame_at_start(self.p["origin"], self.lines.values())
         self.noise = ViewNoise.from_parameters(self.p)

@@ -98,6 +98,8 @@ from atlantis_sim.nodes.plant_sim_parameters import (
 
 __all__ = ["PlantSimNode", "main", "PARAMETERS", "SIM_MODULES", "plant_parameter_specs", "CanBusAdapter"]
 
+NODE_NAME = "plant_sim"  # renamed by -r __node:=, it still takes its parameter file sections
+
 DIAGNOSTICS_NAME = "plant_sim: lockstep"
 """The simulator's /diagnostics status (harness.run_monitor reads it)."""
 _RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
@@ -142,8 +144,9 @@ def diagnostics_msg(report: DiagnosticsReport) -> DiagnosticArray:
 
 class PlantSimNode(Node):
     def __init__(self, **node_options: Any) -> None:
-        super().__init__("plant_sim", **in_boat_namespace(node_options))
-        p = declare_parameters(self, PARAMETERS + plant_parameter_specs())  # every one read-only, with its reason
+        super().__init__(NODE_NAME, **in_boat_namespace(node_options))
+        # every one read-only, with its reason
+        p = declare_parameters(self, PARAMETERS + plant_parameter_specs(), default_name=NODE_NAME)
         self.p = p
         self.faults = declare_fault_lists(self)
         params, variation = plant_levels(p)
