@@ -143,6 +143,11 @@ def test_set_mission_then_a_track_error_from_the_fix_and_its_samples(ros_context
                                                                 end_latitude_deg=END[0], end_longitude_deg=END[1])]))
         g.spin_until(good.done)
         assert good.result().accepted
+        # guidance itself serves it: one node, as `ros2 node list` and `ros2 service list` show them
+        served = ("/atlantis/set_mission", ["atlantis_msgs/srv/SetMission"])
+        g.spin_until(lambda: served in g.probe.get_service_names_and_types_by_node("line_guidance", "/atlantis"))
+        names = [n for n, ns in g.probe.get_node_names_and_namespaces() if ns == "/atlantis"]
+        assert names.count("line_guidance") == 1 and not [n for n in names if n.startswith("line_guidance_")]
         g.rudder(T0, 0.02)
         g.heading(T0, 0.0)
         g.velocity(T0)

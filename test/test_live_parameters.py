@@ -11,11 +11,13 @@ one `error:` line and exit 2, never a traceback.
 
 from __future__ import annotations
 
+import array
 import math
 import subprocess
 from typing import Any
 
 import pytest
+import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -79,7 +81,8 @@ class Params:
         return Parameter.from_parameter_msg(_msg(name, self.call(self.client.get_parameters([name])).values[0])).value
 
     def set(self, name: str, value: Any):
-        """The SetParametersResult of setting `name` to `value`."""
+        """The SetParametersResult of setting `name` to `value` (an empty array as a list: rclpy cannot type it)."""
+        value = list(value) if isinstance(value, array.array) and not value else value
         return self.call(self.client.set_parameters([Parameter(name, value=value)])).results[0]
 
     def close(self):
@@ -111,22 +114,23 @@ def _nearby(name: str, value: Any, descriptor) -> Any:
     return value
 
 
-def _nodes(context, tmp_path, controller_file):
-    """Each node as a user starts it (files and buses it needs given), by name."""
+def _nodes(context, tmp_path, controller_file, cli_args=(), bag="bag"):
+    """Each node as a user starts it (files and buses it needs given), by name; `cli_args` as after `ros2 run`."""
+    options = {"context": context, "cli_args": list(cli_args)}
     return {
-        "line_guidance": lambda: LineGuidanceNode(context=context),
+        "line_guidance": lambda: LineGuidanceNode(**options),
         "lqg_controller": lambda: lqg_controller.LqgControllerNode(
-            context=context, parameter_overrides=[Parameter("controller_file", value=str(controller_file))]),
-        "ilos_controller": lambda: IlosControllerNode(context=context),
-        "can_bridge": lambda: CanBridgeNode(context=context, parameter_overrides=[
+            **options, parameter_overrides=[Parameter("controller_file", value=str(controller_file))]),
+        "ilos_controller": lambda: IlosControllerNode(**options),
+        "can_bridge": lambda: CanBridgeNode(**options, parameter_overrides=[
             Parameter("interface", value="virtual"), Parameter("channel", value="live_params_bridge")]),
-        "plant_sim": lambda: PlantSimNode(context=context, parameter_overrides=[
+        "plant_sim": lambda: PlantSimNode(**options, parameter_overrides=[
             Parameter("interface", value="virtual"), Parameter("channel", value="live_params_sim")]),
-        "identification_pilot": lambda: IdentificationPilotNode(context=context),
-        "recorder": lambda: RecorderNode(context=context, parameter_overrides=[
-            Parameter("output", value=str(tmp_path / "bag"))]),
-        "standard_views": lambda: StandardViewsNode(context=context),
-        "foxglove_bridge": lambda: FoxgloveBridgeNode(context=context, parameter_overrides=[Parameter("port", value=0)]),
+        "identification_pilot": lambda: IdentificationPilotNode(**options),
+        "recorder": lambda: RecorderNode(**options, parameter_overrides=[
+            Parameter("output", value=str(tmp_path / bag))]),
+        "standard_views": lambda: StandardViewsNode(**options),
+        "foxglove_bridge": lambda: FoxgloveBridgeNode(**options, parameter_overrides=[Parameter("port", value=0)]),
     }
 
 
@@ -168,6 +172,55 @@ def test_every_parameter_is_read_only_with_its_reason_or_live(ros_context, tmp_p
         params.close()
         executor.shutdown()
         node.destroy_node()
+
+
+def _dumped_value(value):
+    """A parameter value as `ros2 param dump` writes it (ros2param.api.get_value): arrays as lists, NOT_SET as null."""
+    from rclpy.parameter import parameter_value_to_python
+
+    python = parameter_value_to_python(value)
+    return list(python) if hasattr(python, "__len__") and not isinstance(python, str) else python
+
+
+def _nested(flat: dict) -> dict:
+    """Dotted names as `ros2 param dump` nests them (`faults.gps_jump_m` -> faults: {gps_jump_m: ...})."""
+    tree: dict = {}
+    for name, value in flat.items():
+        *groups, leaf = name.split(".")
+        node = tree
+        for group in groups:
+            node = node.setdefault(group, {})
+        node[leaf] = value
+    return tree
+
+
+@pytest.mark.parametrize("name", NODE_NAMES)
+def test_every_node_starts_from_its_own_parameter_dump(ros_context, tmp_path, controller_file, name):
+    """`ros2 param dump` of a running node, fed back with --params-file, starts the node with the same values."""
+    node = _nodes(ros_context, tmp_path, controller_file)[name]()
+    fqn = node.get_fully_qualified_name()
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    params = Params(ros_context, executor, fqn)
+    try:
+        names = params.names()
+        values = params.call(params.client.get_parameters(names)).values
+        dumped = {n: _dumped_value(v) for n, v in zip(names, values, strict=True)}
+    finally:
+        params.close()
+        executor.shutdown()
+        node.destroy_node()
+    assert all(v is not None for v in dumped.values()), [n for n, v in dumped.items() if v is None]
+    dump = tmp_path / "dump.yaml"
+    dump.write_text(yaml.safe_dump({fqn: {"ros__parameters": _nested(dumped)}}))
+    again = _nodes(ros_context, tmp_path, controller_file, ["--ros-args", "--params-file", str(dump)], bag="bag2")[name]()
+    try:
+        restarted = {n: _dumped_value(again.get_parameter(n).get_parameter_value()) for n in names}
+    finally:
+        again.destroy_node()
+    if name == "recorder":
+        restarted["output"] = dumped["output"]  # a bag directory must not exist: the second run writes another
+    assert restarted == dumped
 
 
 # --- line_guidance: normalization, speed floor, outlier gate -------------------

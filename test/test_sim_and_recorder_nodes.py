@@ -21,7 +21,7 @@ from atlantis_gnc.nodes.identification_pilot import IdentificationPilotNode
 from atlantis_gnc.nodes.recorder import RecorderNode
 from atlantis_msgs.msg import RudderCommand, TrackError, TrueState
 from atlantis_ros.qos import COMMAND_QOS
-from atlantis_ros.stamps import stamp_to_ns
+from atlantis_ros.stamps import ns_to_stamp, stamp_to_ns
 from atlantis_sim.nodes.plant_sim import PlantSimNode
 from harness.pytest_plugin import spin_until
 
@@ -185,7 +185,9 @@ def test_recorder_writes_a_bag_any_rosbag2_reader_opens(ros_context, tmp_path, s
     executor.add_node(probe)
     spin_until(executor, lambda: not {"/atlantis/track_error"} & recorder.pending and pub.get_subscription_count() > 0)
     for k in range(50):
-        pub.publish(TrackError(line_id=7, cross_track_m=0.01 * k, valid=True))
+        msg = TrackError(line_id=7, cross_track_m=0.01 * k, valid=True)
+        msg.header.stamp = ns_to_stamp(1_000_000_000 + k * 200_000_000)  # a message stamped 0 is not recorded
+        pub.publish(msg)
         executor.spin_once(timeout_sec=0.01)
     spin_until(executor, lambda: recorder.counts.get("/atlantis/track_error", 0) >= 50)
     recorder.destroy_node()

@@ -17,7 +17,16 @@ from rclpy.signals import SignalHandlerOptions
 
 from .params import ParameterError
 
-__all__ = ["run_node", "run_nodes", "make_executor", "EXECUTOR_ENV"]
+__all__ = ["run_node", "run_nodes", "make_executor", "EXECUTOR_ENV", "NodeRefusal"]
+
+
+class NodeRefusal(RuntimeError):
+    """Raised from a node's callback when it cannot go on (its message says why and what to do):
+    :func:`run_nodes` prints it as one error line, cleans up as on Ctrl-C, and exits 2."""
+
+    def __init__(self, node_name: str, message: str) -> None:
+        super().__init__(message)
+        self.node_name = node_name
 
 EXECUTOR_ENV = "ATLANTIS_EXECUTOR"
 """`events` (default) or `single`: the executor every node process spins."""
@@ -38,7 +47,7 @@ _SPIN_TIMEOUT_S = 0.1
 
 def _who(exc: BaseException) -> str:
     """The node a start-up error belongs to: the node's (remapped) name, else the program's."""
-    if isinstance(exc, ParameterError):
+    if isinstance(exc, (ParameterError, NodeRefusal)):
         return exc.node_name
     program = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ""
     return program.removesuffix(".py") or "atlantis"
@@ -58,7 +67,8 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | Non
 
     A node may define ``on_shutdown()`` (an actuator-facing node sends its safe
     command there); it runs before the node is destroyed. A failure while
-    building the node (a bad parameter or file) is printed and exits 2.
+    building the node (a bad parameter or file), or a :class:`NodeRefusal`
+    raised from a callback, is printed as one line and exits 2.
     """
     # rclpy's own SIGINT handler would shut the context down before the safe
     # command could go out, and an exception raised from a signal handler can
@@ -69,6 +79,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | Non
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.set())
     nodes: list[Node] = []
+    code = 0
     try:
         try:
             for factory in factories:
@@ -85,6 +96,9 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | Non
             executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except NodeRefusal as exc:
+        print(f"{_who(exc)}: error: {_one_line(exc)}", file=sys.stderr, flush=True)
+        code = 2
     finally:
         for node in reversed(nodes):
             hook = getattr(node, "on_shutdown", None)
@@ -92,4 +106,4 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | Non
                 hook()
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code

@@ -28,22 +28,21 @@ docstring states them; this node converts messages to its calls and its
 outputs to messages, owns the timers and logs (a burst of fixes the outlier
 gate refuses once, a jump it accepts after `outlier_reaccept_count`
 consistent fixes once, each start and end of dead reckoning). SetMission is
-answered in a node and thread of its own, so a large request does not stall
-the steps; the mission it accepts is swapped in at the next GNC step. The
-parameters: atlantis_gnc.nodes.line_guidance_parameters.
+served by this node, in a callback group of its own; the mission it accepts
+is swapped in at the next GNC step. The parameters:
+atlantis_gnc.nodes.line_guidance_parameters.
 """
 
 from __future__ import annotations
 
 import math
-import threading
 from collections.abc import Callable, Sequence
 from functools import partial
 from typing import Any
 
 from geometry_msgs.msg import TwistStamped
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.timer import Timer
 from sensor_msgs.msg import NavSatFix, NavSatStatus
@@ -64,46 +63,6 @@ from atlantis_ros.stamps import ns_to_stamp, stamp_to_ns
 __all__ = ["LineGuidanceNode", "main", "PARAMETERS", "to_msg"]
 
 NODE_NAME = "line_guidance"  # renamed by -r __node:=, it still takes its parameter file sections
-
-
-class _MissionService:
-    """SetMission in a node and thread of its own: a large request is checked without stalling the GNC steps;
-    the checked mission is offered to the guidance core, which takes it in force at its next step."""
-
-    def __init__(self, owner: LineGuidanceNode) -> None:
-        self.owner_logger = owner.get_logger()
-        self.guidance = owner.guidance
-        self.node = Node("line_guidance_mission", namespace=owner.get_namespace(), context=owner.context)
-        self.node.create_service(SetMission, "set_mission", self.on_set_mission)
-        self.executor = SingleThreadedExecutor(context=owner.context)
-        self.executor.add_node(self.node)
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self.spin, name="set_mission", daemon=True)
-        self.thread.start()
-
-    def spin(self) -> None:
-        while not self.stop.is_set() and self.node.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.1)
-            except Exception as exc:  # noqa: BLE001 (a shut-down context while stopping: leave quietly)
-                if not self.stop.is_set() and self.node.context.ok():
-                    self.owner_logger.error(f"set_mission service stopped: {type(exc).__name__}: {exc}")
-                return
-
-    def on_set_mission(self, request: SetMission.Request, response: SetMission.Response) -> SetMission.Response:
-        reply = self.guidance.request_mission(request.lines, loop=request.loop)
-        response.accepted, response.message = reply.accepted, reply.message
-        if reply.accepted:
-            self.owner_logger.info(f"mission accepted: {reply.message}")
-        else:
-            self.owner_logger.warning(reply.message)
-        return response
-
-    def close(self) -> None:
-        self.stop.set()
-        self.thread.join(timeout=2.0)
-        self.executor.shutdown(timeout_sec=0.5)
-        self.node.destroy_node()
 
 
 class LineGuidanceNode(Node):
@@ -138,7 +97,10 @@ class LineGuidanceNode(Node):
         self.mission_pub = self.create_publisher(MissionMsg, "mission", LATCHED_QOS)
         if self.guidance.mission is not None:
             self.publish_mission(self.guidance.mission, 0)
-        self.missions = _MissionService(self)
+        # Its own callback group: a multi-threaded executor answers SetMission beside the steps; on the
+        # single-threaded one it runs between them, its checks bounded by the core's line count limit.
+        self.create_service(SetMission, "set_mission", self.on_set_mission,
+                            callback_group=MutuallyExclusiveCallbackGroup())
 
     def check_parameters(self, p: dict[str, Any], changed: frozenset[str]) -> None:
         """A set of live parameters, checked as at start (ValueError: refused); nothing changes here."""
@@ -150,9 +112,15 @@ class LineGuidanceNode(Node):
         self.sample_wait_timeout_s = p["sample_wait_timeout_s"]
         self.get_logger().info("parameters set: " + ", ".join(f"{name} = {p[name]!r}" for name in sorted(changed)))
 
-    def destroy_node(self) -> None:
-        self.missions.close()
-        super().destroy_node()  # type: ignore[no-untyped-call]  # rclpy's Node.destroy_node is unannotated
+    def on_set_mission(self, request: SetMission.Request, response: SetMission.Response) -> SetMission.Response:
+        """SetMission: checked and offered to the core, in force from its next step."""
+        reply = self.guidance.request_mission(request.lines, loop=request.loop)
+        response.accepted, response.message = reply.accepted, reply.message
+        if reply.accepted:
+            self.get_logger().info(f"mission accepted: {reply.message}")
+        else:
+            self.get_logger().warning(reply.message)
+        return response
 
     # --- samples in, steps out ---------------------------------------------
 

@@ -16,7 +16,11 @@ Publishes  /clock (rosgraph_msgs/Clock): every other node runs on sim time;
            faults' counts.
 Namespace  the names above but /clock and /diagnostics (global, as ROS has them)
            are relative: in the boat's namespace, /atlantis by default
-           (`-r __ns:=/boat1` moves them; atlantis_ros.names)
+           (`-r __ns:=/boat1` moves them; atlantis_ros.names). A second
+           simulated boat needs its own clock too (`-r /clock:=/boat1/clock`
+           on each of its nodes, atlantis_ros.names.boat_sim_remaps): a
+           simulator that finds another publisher of its clock topic exits
+           with an error naming it and the remaps
 
 Lockstep (the default, `lockstep: true`): sim time advances as fast as the
 machine allows, but never past the moment a GNC step's command must act:
@@ -68,10 +72,10 @@ from atlantis_can_bridge.core.dbc import CanCodec
 from atlantis_can_bridge.core.rudder_frame import RudderCommandReceiver
 from atlantis_gnc.core.navigation import LocalTangentPlane
 from atlantis_msgs.msg import TrueState
-from atlantis_ros.names import in_boat_namespace
+from atlantis_ros.names import boat_sim_remaps, in_boat_namespace
 from atlantis_ros.params import declare_parameters
 from atlantis_ros.qos import LOSSLESS_QOS
-from atlantis_ros.spin import run_node
+from atlantis_ros.spin import NodeRefusal, run_node
 from atlantis_ros.stamps import ns_to_stamp
 from atlantis_sim.core.actuator import RudderActuator
 from atlantis_sim.core.bus_plant import (
@@ -103,6 +107,8 @@ NODE_NAME = "plant_sim"  # renamed by -r __node:=, it still takes its parameter 
 DIAGNOSTICS_NAME = "plant_sim: lockstep"
 """The simulator's /diagnostics status (harness.run_monitor reads it)."""
 _RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
+CLOCK_CHECK_PERIOD_S = 1.0
+"""How often (wall) the simulator looks for another publisher of its clock topic, s."""
 
 
 class CanBusAdapter:
@@ -182,7 +188,9 @@ class PlantSimNode(Node):
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
         self.truth_pub = self.create_publisher(TrueState, "sim/true_state", LOSSLESS_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", LOSSLESS_QOS)
-        self.create_timer(p["wall_tick_s"], self.on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(p["wall_tick_s"], self.on_tick, clock=steady)
+        self.create_timer(CLOCK_CHECK_PERIOD_S, self.check_one_clock, clock=steady)
         pace = "lockstep" if self.lockstep else f"free-running at {p['speed_factor']:g}x"
         if variation is not None:
             self.get_logger().info(f"plant variation {variation.name!r} ({p['plant_variation_file']}): "
@@ -256,6 +264,17 @@ class PlantSimNode(Node):
         wants += [(f"{topic} subscribers", self.count_subscribers(topic), count) for topic, count in self.wired]
         wants += [(f"{topic} publishers", self.count_publishers(topic), count) for topic, count in self.announced]
         return [f"{what} {have}/{want}" for what, have, want in wants if have < want]
+
+    def check_one_clock(self) -> None:
+        """Refuse to go on (:class:`NodeRefusal`) while another node publishes this simulator's clock topic."""
+        topic = self.clock_pub.topic_name
+        others = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in self.get_publishers_info_by_topic(topic)
+                  if (i.node_name, i.node_namespace) != (self.get_name(), self.get_namespace())]
+        if others:
+            remaps = " ".join(f"-r {r}" for r in boat_sim_remaps("boat2"))
+            raise NodeRefusal(self.get_name(), f"{', '.join(others)} also publishes {topic}: two simulators on one "
+                              "clock make every node's time jump between them. Give each simulated boat its own: "
+                              f"start every node of the second boat with -r __ns:=/boat2 {remaps}")
 
     def on_tick(self) -> None:
         if self.ready():

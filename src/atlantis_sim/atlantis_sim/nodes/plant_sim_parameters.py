@@ -17,6 +17,7 @@ from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from atlantis_ros.params import ParameterSpec, with_read_only_reason
 from atlantis_sim.core.bus_plant import BusPlantSettings
@@ -91,20 +92,31 @@ def topic_count(item: str) -> tuple[str, int]:
 
 
 def declare_fault_lists(node: Node) -> FaultSchedule:
-    """Declare the `faults.*` lists (dynamically typed: [] and integer lists are fine) and read the schedule.
+    """Declare the `faults.*` lists and read the schedule; each is then a double array, [] for none.
 
-    Raises FaultScheduleError (a ValueError) naming the parameter and what was wrong.
+    Given untyped (a file's ``[]`` reaches rclpy without a type) or as integers, a list is declared loose, read,
+    and typed a double array of its values: so ``ros2 param dump`` writes ``[]``, not null, and the node starts
+    from its own dump. Raises FaultScheduleError (a ValueError) naming the parameter and what was wrong.
     """
     values: dict[str, object] = {}
+    descriptions: dict[str, str] = {}
     for name in FAULT_LISTS:
         what = "error-frame burst times" if name == "error_frames_at_s" else "windows [start_s, duration_s, ...]"
-        descriptor = ParameterDescriptor(description=f"fault injection: {what}, s (sim); [] for none "
-                                         "(read-only: the fault schedule is read at start)",
-                                         read_only=True, dynamic_typing=True)
-        values[name] = node.declare_parameter(f"faults.{name}", [], descriptor).value
+        descriptions[name] = (f"fault injection: {what}, s (sim); [] for none "
+                              "(read-only: the fault schedule is read at start)")
+        loose = ParameterDescriptor(description=descriptions[name], dynamic_typing=True)  # read-only once typed
+        values[name] = node.declare_parameter(f"faults.{name}", [], loose).value
     for name in ("gps_jump_at_s", "gps_jump_m"):
         values[name] = node.get_parameter(f"faults.{name}").value
-    return FaultSchedule.from_values(values)
+    schedule = FaultSchedule.from_values(values)
+    for name in FAULT_LISTS:
+        given = values[name]
+        numbers = [float(v) for v in given] if isinstance(given, (list, tuple)) else []  # None: a file's []
+        typed = ParameterDescriptor(description=descriptions[name], read_only=True,
+                                    type=Parameter.Type.DOUBLE_ARRAY.value)
+        node.set_descriptor(f"faults.{name}", typed,
+                            Parameter(f"faults.{name}", Parameter.Type.DOUBLE_ARRAY, numbers).get_parameter_value())
+    return schedule
 
 
 def plant_parameter_specs() -> tuple[ParameterSpec, ...]:
