@@ -32,4 +32,3 @@
 /**/recorder:
   ros__parameters:
     use_sim_time: true
-    record_from_s: 1.0           # s (sim): the start-up, while DDS is still matching, left out, as the demo's bags

@@ -8,7 +8,6 @@ import os
 import signal
 import time
 
-import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -40,11 +39,6 @@ def clock_msg(t_s: float) -> Clock:
     return Clock(clock=ns_to_stamp(round(t_s * NS)))
 
 
-def stamped(msg: TrackError, t_s: float) -> TrackError:
-    msg.header.stamp = ns_to_stamp(round(t_s * NS))
-    return msg
-
-
 def test_the_bag_stores_offered_qos_and_distro_holds_messages_until_the_clock_and_splits(ros_context, executor,
                                                                                           sim_clock, tmp_path):
     bag = tmp_path / "bag"
@@ -61,18 +55,17 @@ def test_the_bag_stores_offered_qos_and_distro_holds_messages_until_the_clock_an
     executor.add_node(probe)
     spin_until(executor, lambda: not recorder.pending and track.get_subscription_count() > 0
                and sensor.get_subscription_count() > 0 and sim_clock.publisher.get_subscription_count() > 0)
-    track.publish(TrackError(line_id=1, cross_track_m=-1.0))  # stamped 0: its node had no valid time
     for k in range(5):  # no /clock yet: the recorder's time is 0
-        track.publish(stamped(TrackError(line_id=1, cross_track_m=float(k)), 50.0 + k))
+        track.publish(TrackError(line_id=1, cross_track_m=float(k)))
     spin_until(executor, lambda: len(recorder.gate.held) == 6)  # 5 track errors and the latched mission
-    assert recorder.counts[TRACK] == 0 and recorder.unstamped == 1
+    assert recorder.counts[TRACK] == 0
 
     first_clock_s = 100.0
     for k in range(30):  # 3 s of sim time, a new file every second
         now_ns = round((first_clock_s + 0.1 * k) * NS)
         sim_clock.set(now_ns)
         spin_until(executor, lambda now_ns=now_ns: recorder.get_clock().now().nanoseconds >= now_ns)
-        track.publish(stamped(TrackError(line_id=1, cross_track_m=float(5 + k)), now_ns / NS))
+        track.publish(TrackError(line_id=1, cross_track_m=float(5 + k)))
         sensor.publish(String(data=str(k)))
         spin_until(executor, lambda k=k: recorder.counts[TRACK] == 6 + k)
     spin_until(executor, lambda: recorder.counts[SENSOR] >= 20)  # best effort: most arrive
@@ -84,7 +77,6 @@ def test_the_bag_stores_offered_qos_and_distro_holds_messages_until_the_clock_an
     assert meta["ros_distro"] == "jazzy" and meta["version"] == 9
     assert len(meta["relative_file_paths"]) >= 3 and meta["relative_file_paths"] == [f["path"] for f in meta["files"]]
     assert meta["custom_data"]["atlantis.held_before_clock"] == "6"
-    assert meta["custom_data"]["atlantis.skipped_unstamped"] == "1"
     with Reader(bag) as reader:
         assert reader.ros_distro == "jazzy"
         assert reader.start_time >= first_clock_s * NS  # never 1970
@@ -101,7 +93,7 @@ def test_the_bag_stores_offered_qos_and_distro_holds_messages_until_the_clock_an
     assert min(stamps) >= first_clock_s * NS and stamps == sorted(stamps)
     track_values = [store.deserialize_cdr(raw, "atlantis_msgs/msg/TrackError").cross_track_m
                     for _, topic, raw in rows if topic == TRACK]
-    assert track_values == [float(k) for k in range(35)]  # the held ones first, none lost, the unstamped one out
+    assert track_values == [float(k) for k in range(35)]  # the held ones first, none lost
     assert [store.deserialize_cdr(raw, "std_msgs/msg/String").data for _, t, raw in rows if t == LATCHED] == ["mission"]
 
 
@@ -165,11 +157,7 @@ def test_a_recorder_killed_by_sigkill_mid_run_leaves_a_bag_identification_reads(
     lost_wall_s = killed_wall - published_wall[last_ns]
     print(f"recorded {len(recorded)} of {len(published_wall)} track errors; lost the last {lost_wall_s:.2f} s (wall) "
           f"= {(max(published_wall) - last_ns) / NS:.1f} s of sim time")
-    sim_overlay = yaml.safe_load((PARAMS / "sim.yaml").read_text())["/**/recorder"]["ros__parameters"]
-    from_ns = round(sim_overlay["record_from_s"] * NS)
-    assert from_ns > 0 and min(recorded) >= from_ns  # the simulation's start-up left out, as in the demo's bags
-    expected = [t for t in sorted(published_wall) if t >= from_ns]
-    assert recorded == expected[:len(recorded)]  # no gap: a prefix of what was published
+    assert recorded == sorted(published_wall)[:len(recorded)]  # no gap: a prefix of what was published
     assert lost_wall_s <= 1.0
 
     (record,) = read_passes([bag], PassOptions(settle_s=5.0, min_pass_s=30.0))

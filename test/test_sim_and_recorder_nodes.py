@@ -186,7 +186,7 @@ def test_recorder_writes_a_bag_any_rosbag2_reader_opens(ros_context, tmp_path, s
     spin_until(executor, lambda: not {"/atlantis/track_error"} & recorder.pending and pub.get_subscription_count() > 0)
     for k in range(50):
         msg = TrackError(line_id=7, cross_track_m=0.01 * k, valid=True)
-        msg.header.stamp = ns_to_stamp(1_000_000_000 + k * 200_000_000)  # a message stamped 0 is not recorded
+        msg.header.stamp = ns_to_stamp(1_000_000_000 + k * 200_000_000)  # one GNC step apart, from 1 s
         pub.publish(msg)
         executor.spin_once(timeout_sec=0.01)
     spin_until(executor, lambda: recorder.counts.get("/atlantis/track_error", 0) >= 50)

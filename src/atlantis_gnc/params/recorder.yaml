@@ -13,7 +13,7 @@
       - water_speed
     discovery_period_s: 0.5      # s (wall)
     queue_depth: 1000
-    record_from_s: 0.0           # s: messages stamped earlier are not written (params/sim.yaml: 1.0, as the demo)
+    record_from_s: 0.0           # s: messages stamped earlier are not written (the demo: 1.0 s of start-up); 0: all
     flush_period_s: 0.25         # s (wall): bag and metadata.yaml on the disk this often; a crash loses at most this
     max_bag_size_mb: 0.0         # MB (10^6 bytes) per storage file, then a new file in the bag; 0: never
     max_bag_duration_s: 0.0      # s (log time) per storage file, then a new file in the bag; 0: never

@@ -12,6 +12,7 @@ compares, so it cannot go stale.
 
 from __future__ import annotations
 
+import array
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -138,6 +139,7 @@ def describe_node(entry: NodeEntry, *, domain_id: int, timeout_s: float = 20.0) 
         for pname, d in zip(names, node.describe_parameters(names), strict=True):
             spec = specs.get(pname)
             value = spec.default if spec is not None and pname in entry.overrides else node.get_parameter(pname).value
+            value = list(value) if isinstance(value, array.array) else value  # a double array as its file writes it
             if spec is not None:
                 rng, type_name = spec.range_text(), spec.type_name
             else:
@@ -157,7 +159,8 @@ def _param_type(value: Any) -> str:
 
 
 def _child_nodes(node: Node) -> list[str]:
-    """Nodes the node made in its own process and context for a part of its work (line_guidance's set_mission)."""
+    """Nodes the node made in its own process and context for a part of its work (none today: each executable
+    runs one node, and this keeps it so)."""
     prefix = node.get_name() + "_"
     return sorted({n for n, ns in node.get_node_names_and_namespaces()
                    if n.startswith(prefix) and ns == node.get_namespace()})

@@ -11,10 +11,7 @@ offers the same QoS. The bag says `ros_distro: jazzy`.
 Time: messages are logged at their receive time on the node's clock (sim
 time under use_sim_time). Messages that arrive before the clock is valid (no
 /clock yet: time 0) are held and logged at the first valid time, so no bag
-begins in 1970 with a gap before its first real sample. A message whose
-header stamp is 0 (stamped before its node had a valid time) is not written,
-nor one stamped before `record_from_s`; the bag's custom data counts both
-(`atlantis.skipped_unstamped`, `atlantis.skipped_before_record_from`).
+begins in 1970 with a gap before its first real sample.
 
 Crash safety (core/recording/bag_writer.py): the bag is flushed every
 `flush_period_s` (wall), metadata.yaml with it: a recorder killed by SIGKILL
@@ -105,7 +102,6 @@ class RecorderNode(Node):
         self.closed = False
         self.record_from_ns = round(p["record_from_s"] * 1e9)
         self.skipped = 0
-        self.unstamped = 0
         self.gate: ClockGate[tuple[Connection, str, bytes]] = ClockGate(p["max_held_messages"])
         self.flush_period_s = p["flush_period_s"]
         self.last_flush = time.monotonic()
@@ -170,14 +166,9 @@ class RecorderNode(Node):
         def write(data: bytes) -> None:
             if self.closed:
                 return
-            if has_header:
-                stamp_ns = header_stamp_ns(data)
-                if stamp_ns == 0:  # stamped before its node had a valid time: no time to file it under
-                    self.unstamped += 1
-                    return
-                if stamp_ns < self.record_from_ns:
-                    self.skipped += 1
-                    return
+            if self.record_from_ns and has_header and header_stamp_ns(data) < self.record_from_ns:
+                self.skipped += 1
+                return
             self._write(self.gate.offer(self.get_clock().now().nanoseconds, (connection, topic, data)))
             if time.monotonic() - self.last_flush >= self.flush_period_s:
                 self.flush()
@@ -201,7 +192,6 @@ class RecorderNode(Node):
             "atlantis.held_before_clock": str(self.gate.released + len(self.gate.held)),
             "atlantis.dropped_before_clock": str(self.gate.dropped),
             "atlantis.skipped_before_record_from": str(self.skipped),
-            "atlantis.skipped_unstamped": str(self.unstamped),
         })
         try:
             self.writer.flush()
