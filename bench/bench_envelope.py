@@ -115,6 +115,8 @@ CONDITIONS = (
     Condition("cross-current", "cross-current", {}),
     Condition("latency-60", "latency-60", {}),
     Condition("rtk-trolling-2", "rtk", {"cruise_speed_mps": 2.0}),
+    Condition("long-correlation", "long-correlation", {"cruise_speed_mps": 2.0}),
+    Condition("tuning-mid", "tuning-mid", {"cruise_speed_mps": 2.0}),
 )
 QUICK = ("nominal-2", "slow-1.5-stall-misaligned", "gusty-wing")
 

@@ -163,9 +163,11 @@ def default_config_path() -> Path:
 
 
 def with_observer(design: ControllerDesign, observer: str, config: DesignConfig) -> ControllerDesign:
-    """`design` with the observer `observer` ("okid": as identified; "kalman": the configuration's Kalman gain)."""
+    """`design` with the observer `observer` ("okid": as identified; "kalman": the configuration's Kalman gain,
+    with the GPS-error state when the configuration's kalman.gps_error_state says so)."""
     if observer == "kalman":
-        return with_kalman_observer(design, config.kalman.noise)
+        return with_kalman_observer(design, config.kalman.noise, gps_error_state=config.kalman.gps_error_state,
+                                    gps_error_limit_m=config.kalman.gps_error_limit_m)
     return replace(design, provenance={**design.provenance, "observer": "okid"})
 
 
@@ -310,7 +312,9 @@ def steers_toward_line(design: ControllerDesign, *, design_speed_mps: float = 2.
     five times that, and end (the last 20 s) within half of it. A sign error
     diverges; a lag the kinematic model lacks only slows the return. A model with a flipped sign gives a controller that is
     fine on its model and steers away on the boat: no pole or margin
-    reveals it, this does.
+    reveals it, this does. The controller starts as core.control.control_loop starts a line (reset: the
+    disturbance estimates frozen for settle_after_transient_s; a GPS-error state would otherwise take the
+    offset for the fix's slow error).
     """
     from atlantis_gnc.core.control import discretize, kinematic_model, normalized_kinematic_model
 
@@ -324,6 +328,7 @@ def steers_toward_line(design: ControllerDesign, *, design_speed_mps: float = 2.
     x = np.array([0.2 / v**norm.cross_track_power, 0.0, 0.0])
     start = abs(x[0])
     controller = LqgController(design)
+    controller.reset()  # as the loop starts a line: the disturbance estimates wait for the base ones to converge
     steps = max(1, round(seconds / design.model.dt_s))
     tail = []
     for k in range(steps):

@@ -1,4 +1,4 @@
-"""Disturbance states for an offset-free LQG: rudder trim and cross-track drift.
+"""Disturbance states for an offset-free LQG: rudder trim, cross-track drift, and the GPS's slow error.
 
 The identified model (eq. 12, 30-31) maps the rudder-rate command u to the
 speed-normalized outputs y = [Y/V^2, psi/V, delta]. It has no term for what
@@ -25,11 +25,27 @@ cross-track drift (Y/V^2 per second)
     [C; C A; C A^2] v = [e_Y; e_Y; e_Y] in the least-squares sense (the
     eigenvector of the Y integrator; exactly e_Y for the kinematic model),
     so x(k+1) = A x + B u + dt v d_drift.
+GPS error (Y/V^2)
+    The GPS's slow position error projected on the cross-track, a
+    first-order Gauss-Markov process e(k+1) = phi e(k) + w(k),
+    phi = exp(-dt / T_gps), var(w) = sigma_e^2 (1 - phi^2) (stationary std
+    sigma_e; both design parameters, params/design/design.yaml). It enters
+    the cross-track output only: Y_measured = C_Y x + e (B_d = 0,
+    C_d = e_Y). The azimuth comes from the GPS velocity (the course over
+    ground), which does not carry the position error, and the rudder sensor
+    neither: the model's kinematics (the azimuth integrates into the
+    cross-track) tells the boat's position from the fix's slow error, and
+    the mode is observable (PBH at z = phi) wherever the cross-track is. The
+    controller regulates the boat's estimated position C_Y x, not the fix:
+    its feed-forward K_d is 0 (the target calculation would otherwise put
+    the *fix* on the line, i.e. move the boat by -e).
 
 Augmented model (n + n_d states)::
 
-    [x; d](k+1) = [[A, B_d], [0, I]] [x; d] + [B; 0] u
+    [x; d](k+1) = [[A, B_d], [0, Phi]] [x; d] + [B; 0] u
     y(k)        = [C, C_d] [x; d] + D u
+
+with Phi = diag(decay): 1 for the random walks, phi for the GPS error.
 
 Observer gain. The base block of the augmented gain is the identified G,
 exactly (a design where that is not stable is refused), so that with the disturbance estimates right the base-state error
@@ -46,7 +62,8 @@ state (x_s, u_s) with zero cross-track solves
 [[A - I, B], [C_Y, D_Y]] [x_s; u_s] = [-B_d d; -C_dY d]; the command
 u = u_s - K (x_hat - x_s) = -K x_hat - K_d d_hat with
 K_d = -(N_u + K N_x). The trim needs no feed-forward (K_d = 0: the effective
-rudder is already a state); the drift needs a course offset.
+rudder is already a state); the drift needs a course offset; the GPS error
+gets none by construction (above).
 
 Anti-windup (what :mod:`.lqg` does with an augmentation). The estimates
 freeze while the command saturates or the loop holds, and while the measured
@@ -63,7 +80,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -81,6 +98,8 @@ __all__ = [
     "augmented_kalman_gain",
     "disturbance_feedforward",
     "augment",
+    "extend_augmentation",
+    "gauss_markov_decay",
 ]
 
 CROSS_TRACK, AZIMUTH, RUDDER = 0, 1, 2
@@ -107,6 +126,7 @@ class Disturbance(enum.Enum):
 
     RUDDER_TRIM = "rudder_trim"
     CROSS_TRACK_DRIFT = "cross_track_drift"
+    GPS_ERROR = "gps_error"
 
 
 @dataclass(frozen=True)
@@ -127,6 +147,8 @@ class DisturbanceSpec:
     rudder_trim_rate_limit_rad_s, cross_track_drift_rate_limit_mps_s : fastest change of each estimate
         (inf: unbounded).
     settle_after_transient_s : the estimates stay frozen this long after a saturated, held or at-stop step.
+    gps_error_std_m, gps_error_correlation_s : the GPS error's stationary std (m) and correlation time T_gps (s).
+    gps_error_limit_m : bound its estimate is clamped to, m.
     """
 
     disturbances: tuple[Disturbance, ...] = (Disturbance.RUDDER_TRIM, Disturbance.CROSS_TRACK_DRIFT)
@@ -140,6 +162,9 @@ class DisturbanceSpec:
     rudder_trim_rate_limit_rad_s: float = RUDDER_TRIM_RATE_LIMIT_RAD_S
     cross_track_drift_rate_limit_mps_s: float = math.inf
     settle_after_transient_s: float = SETTLE_AFTER_TRANSIENT_S
+    gps_error_std_m: float = 0.36
+    gps_error_correlation_s: float = 60.0
+    gps_error_limit_m: float = 2.0
 
     def __post_init__(self) -> None:
         kinds = tuple(Disturbance(d) for d in self.disturbances)
@@ -153,6 +178,8 @@ class DisturbanceSpec:
             "design_speed_mps": self.design_speed_mps, "rudder_trim_limit_rad": self.rudder_trim_limit_rad,
             "cross_track_drift_limit_mps": self.cross_track_drift_limit_mps,
             "rudder_angle_freeze_rad": self.rudder_angle_freeze_rad,
+            "gps_error_std_m": self.gps_error_std_m, "gps_error_correlation_s": self.gps_error_correlation_s,
+            "gps_error_limit_m": self.gps_error_limit_m,
         }
         for name, value in positive.items():
             if not (math.isfinite(value) and value > 0):
@@ -177,6 +204,8 @@ def disturbance_directions(model: StateSpaceModel, disturbances: Sequence[Distur
     for j, kind in enumerate(disturbances):
         if kind is Disturbance.RUDDER_TRIM:
             c_d[RUDDER, j] = -1.0
+        elif kind is Disturbance.GPS_ERROR:
+            c_d[CROSS_TRACK, j] = 1.0
         else:
             e_y = np.zeros(q)
             e_y[CROSS_TRACK] = 1.0
@@ -186,19 +215,26 @@ def disturbance_directions(model: StateSpaceModel, disturbances: Sequence[Distur
     return b_d, c_d
 
 
+def gauss_markov_decay(dt_s: float, correlation_s: float) -> float:
+    """phi = exp(-dt / T) of a first-order Gauss-Markov process sampled at dt_s."""
+    return math.exp(-dt_s / correlation_s)
+
+
 def augmented_matrices(
-    model: StateSpaceModel, b_d: FloatArray, c_d: FloatArray
+    model: StateSpaceModel, b_d: FloatArray, c_d: FloatArray, decay: FloatArray | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(A_a, B_a, C_a) of the augmented model: [[A, B_d], [0, I]], [B; 0], [C, C_d]."""
+    """(A_a, B_a, C_a) of the augmented model: [[A, B_d], [0, Phi]], [B; 0], [C, C_d]; Phi = diag(decay) (default I)."""
     n, nd = model.n_states, b_d.shape[1]
-    a_a = np.block([[model.a, b_d], [np.zeros((nd, n)), np.eye(nd)]])
+    phi = np.eye(nd) if decay is None else np.diag(as_vector("decay", decay, nd))
+    a_a = np.block([[model.a, b_d], [np.zeros((nd, n)), phi]])
     b_a = np.vstack([model.b, np.zeros((nd, model.n_inputs))])
     c_a = np.hstack([model.c, c_d])
     return a_a, b_a, c_a
 
 
 def augmented_kalman_gain(
-    model: StateSpaceModel, b_d: FloatArray, c_d: FloatArray, *, walk_var: FloatArray, innovation_cov: FloatArray
+    model: StateSpaceModel, b_d: FloatArray, c_d: FloatArray, *, walk_var: FloatArray, innovation_cov: FloatArray,
+    decay: FloatArray | None = None,
 ) -> FloatArray:
     """Kalman predictor gain, as G_a (x+ = A_a x + ... - G_a e), of the augmented innovation model.
 
@@ -216,7 +252,7 @@ def augmented_kalman_gain(
     if model.g is None:
         raise DesignError("the augmentation needs the model's observer gain G")
     n, nd = model.n_states, b_d.shape[1]
-    a_a, _, c_a = augmented_matrices(model, b_d, c_d)
+    a_a, _, c_a = augmented_matrices(model, b_d, c_d, decay)
     r = as_matrix("innovation_cov", innovation_cov, (model.n_outputs, model.n_outputs))
     w = np.diag(as_vector("walk_var", walk_var, nd))
     q_a = np.block([[g @ r @ g.T, np.zeros((n, nd))], [np.zeros((nd, n)), w]])
@@ -264,6 +300,8 @@ class Augmentation:
     largest change of each estimate per sample, model units (inf: none; files
     without it read inf). settle_steps: the estimates stay frozen this many
     steps after a saturated, held or at-stop step (files without it read 0).
+    decay (n_d,): the diagonal of Phi, each disturbance's d(k+1) = decay d(k) + w, in (0, 1] (1: a random walk;
+    exp(-dt / T) for the GPS error; files without it read 1).
     """
 
     names: tuple[str, ...]
@@ -277,6 +315,7 @@ class Augmentation:
     rudder_angle_freeze_rad: float = RUDDER_ANGLE_FREEZE_RAD
     step_limit: FloatArray | None = None
     settle_steps: int = 0
+    decay: FloatArray | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.settle_steps, bool) or not isinstance(self.settle_steps, int) or self.settle_steps < 0:
@@ -302,7 +341,7 @@ class Augmentation:
         for name, value in (("names", names), ("b_d", b_d), ("c_d", c_d), ("g_d", g_d), ("k_d", k_d), ("limit", limit),
                             ("walk_std", as_vector("walk_std", self.walk_std, nd)),
                             ("innovation_std", as_vector("innovation_std", self.innovation_std, c_d.shape[0])),
-                            ("step_limit", _step_limit(self.step_limit, nd))):
+                            ("step_limit", _step_limit(self.step_limit, nd)), ("decay", _decay(self.decay, nd))):
             set_(self, name, value)
 
     @property
@@ -329,7 +368,7 @@ class Augmentation:
 
     def matrices(self, model: StateSpaceModel, k: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
         """(A_a, B_a, C_a, G_a, K_a) of the augmented controller on `model` with base gain `k`."""
-        a_a, b_a, c_a = augmented_matrices(model, self.b_d, self.c_d)
+        a_a, b_a, c_a = augmented_matrices(model, self.b_d, self.c_d, self.decay)
         g_a = np.vstack([np.asarray(model.g), self.g_d])
         k_a = np.hstack([k, self.k_d])
         return a_a, b_a, c_a, g_a, k_a
@@ -340,6 +379,7 @@ class Augmentation:
             "k_d": self.k_d.tolist(), "limit": self.limit.tolist(), "walk_std": self.walk_std.tolist(),
             "innovation_std": self.innovation_std.tolist(), "rudder_angle_freeze_rad": self.rudder_angle_freeze_rad,
             "step_limit": np.asarray(self.step_limit).tolist(), "settle_steps": self.settle_steps,
+            "decay": np.asarray(self.decay).tolist(),
         }
 
     @classmethod
@@ -350,7 +390,7 @@ class Augmentation:
         missing = [k for k in keys if k not in data]
         if missing:
             raise ModelFileError(f"{source}: 'augmentation' is missing {', '.join(missing)}")
-        optional = {k: data[k] for k in ("rudder_angle_freeze_rad", "step_limit", "settle_steps") if k in data}
+        optional = {k: data[k] for k in ("rudder_angle_freeze_rad", "step_limit", "settle_steps", "decay") if k in data}
         try:
             return cls(**{k: data[k] for k in keys}, **optional)
         except (ShapeError, NonFiniteError, ValueError, TypeError) as exc:
@@ -370,25 +410,13 @@ def augment(model: StateSpaceModel, k: FloatArray, spec: DisturbanceSpec) -> Aug
         raise DesignError("the augmentation needs the model's observer gain G")
     kinds = spec.disturbances
     b_d, c_d = disturbance_directions(model, kinds)
-    v = spec.design_speed_mps
-    powers = (model.normalization.cross_track_power, model.normalization.azimuth_power, 0)
-    innovation_std = np.array([s / v**p for s, p in zip(spec.innovation_std, powers, strict=True)])
-    dt = model.dt_s
-    walk, limit, step = [], [], []
-    for kind in kinds:
-        if kind is Disturbance.RUDDER_TRIM:
-            walk.append(spec.rudder_trim_walk_rad_per_sqrt_s * math.sqrt(dt))
-            limit.append(spec.rudder_trim_limit_rad)
-            step.append(spec.rudder_trim_rate_limit_rad_s * dt)
-        else:
-            scale = v**powers[CROSS_TRACK]
-            walk.append(spec.cross_track_drift_walk_mps_per_sqrt_s * math.sqrt(dt) / scale)
-            limit.append(spec.cross_track_drift_limit_mps / scale)
-            step.append(spec.cross_track_drift_rate_limit_mps_s * dt / scale)
-    walk_std = np.array(walk)
-    a_a, _, c_a = augmented_matrices(model, b_d, c_d)
-    _require_observable(a_a, c_a, [k.value for k in kinds])
-    gain = augmented_kalman_gain(model, b_d, c_d, walk_var=walk_std**2, innovation_cov=np.diag(innovation_std**2))
+    innovation_std = _innovation_std(model, spec)
+    walk_std, limit, step, decay = (np.array(v) for v in zip(*(_kind_parameters(model, kind, spec) for kind in kinds),
+                                                                strict=True))
+    a_a, _, c_a = augmented_matrices(model, b_d, c_d, decay)
+    _require_observable(a_a, c_a, [k.value for k in kinds], decay)
+    gain = augmented_kalman_gain(model, b_d, c_d, walk_var=walk_std**2, innovation_cov=np.diag(innovation_std**2),
+                                 decay=decay)
     g_d = gain[model.n_states:]
     g_a = np.vstack([np.asarray(model.g), g_d])
     radius = float(np.max(np.abs(np.linalg.eigvals(a_a + g_a @ c_a))))
@@ -398,11 +426,84 @@ def augment(model: StateSpaceModel, k: FloatArray, spec: DisturbanceSpec) -> Aug
         raise DesignError(f"the augmented observer A_a + G_a C_a with the identified G is not stable (spectral radius "
                           f"{radius:.4f}; the slowest pole of A + G C is {np.max(np.abs(model.observer_poles())):.4f}); "
                           "smaller random walks, fewer disturbances, or a faster identified observer")
-    k_d = disturbance_feedforward(model, np.asarray(k, dtype=float), b_d, c_d)
+    k_d = _feedforward(model, np.asarray(k, dtype=float), b_d, c_d, kinds)
     return Augmentation(names=tuple(k.value for k in kinds), b_d=b_d, c_d=c_d, g_d=g_d, k_d=k_d,
-                        limit=np.array(limit), walk_std=walk_std, innovation_std=innovation_std,
-                        rudder_angle_freeze_rad=spec.rudder_angle_freeze_rad, step_limit=np.array(step),
-                        settle_steps=round(spec.settle_after_transient_s / dt))
+                        limit=limit, walk_std=walk_std, innovation_std=innovation_std,
+                        rudder_angle_freeze_rad=spec.rudder_angle_freeze_rad, step_limit=step,
+                        settle_steps=round(spec.settle_after_transient_s / model.dt_s), decay=decay)
+
+
+def extend_augmentation(model: StateSpaceModel, k: FloatArray, augmentation: Augmentation | None,
+                        spec: DisturbanceSpec) -> Augmentation:
+    """`augmentation` (None: none) with the disturbances of `spec` it lacks appended, for an observer designed
+    elsewhere (core.design.observer): their observer rows are zero here, the caller designs the whole gain.
+
+    The new states' directions, decay, walk, limits and feed-forward are those :func:`augment` gives them; the
+    existing ones are kept as they are (and so are the freeze settings, when there is an augmentation).
+
+    Raises
+    ------
+    DesignError
+        When a disturbance is not observable, or no steady state on the line exists.
+    """
+    have = () if augmentation is None else tuple(Disturbance(n) for n in augmentation.names)
+    new = tuple(kind for kind in spec.disturbances if kind not in have)
+    if not new:
+        if augmentation is None:
+            raise DesignError("extend_augmentation needs at least one disturbance")
+        return augmentation
+    b_new, c_new = disturbance_directions(model, new)
+    walk, limit, step, decay = (np.array(v) for v in zip(*(_kind_parameters(model, kind, spec) for kind in new),
+                                                          strict=True))
+    k_new = _feedforward(model, np.asarray(k, dtype=float), b_new, c_new, new)
+    q = model.n_outputs
+    if augmentation is None:
+        combined = Augmentation(names=tuple(kind.value for kind in new), b_d=b_new, c_d=c_new, g_d=np.zeros((len(new), q)),
+                                k_d=k_new, limit=limit, walk_std=walk, innovation_std=_innovation_std(model, spec),
+                                rudder_angle_freeze_rad=spec.rudder_angle_freeze_rad, step_limit=step,
+                                settle_steps=round(spec.settle_after_transient_s / model.dt_s), decay=decay)
+    else:
+        a = augmentation
+        combined = replace(a, names=a.names + tuple(kind.value for kind in new), b_d=np.hstack([a.b_d, b_new]),
+                           c_d=np.hstack([a.c_d, c_new]), g_d=np.vstack([a.g_d, np.zeros((len(new), q))]),
+                           k_d=np.hstack([a.k_d, k_new]), limit=np.concatenate([a.limit, limit]),
+                           walk_std=np.concatenate([a.walk_std, walk]),
+                           step_limit=np.concatenate([np.asarray(a.step_limit), step]),
+                           decay=np.concatenate([np.asarray(a.decay), decay]))
+    a_a, _, c_a = augmented_matrices(model, combined.b_d, combined.c_d, combined.decay)
+    _require_observable(a_a, c_a, list(combined.names), np.asarray(combined.decay))
+    return combined
+
+
+def _innovation_std(model: StateSpaceModel, spec: DisturbanceSpec) -> FloatArray:
+    """spec.innovation_std in the model's units at the design speed."""
+    v = spec.design_speed_mps
+    powers = (model.normalization.cross_track_power, model.normalization.azimuth_power, 0)
+    return np.array([s / v**p for s, p in zip(spec.innovation_std, powers, strict=True)])
+
+
+def _kind_parameters(model: StateSpaceModel, kind: Disturbance, spec: DisturbanceSpec) -> tuple[float, float, float, float]:
+    """(walk std per sample, limit, step limit per sample, decay) of one disturbance, model units."""
+    dt, v = model.dt_s, spec.design_speed_mps
+    scale = v**model.normalization.cross_track_power  # metres per cross-track model unit at the design speed
+    if kind is Disturbance.RUDDER_TRIM:
+        return (spec.rudder_trim_walk_rad_per_sqrt_s * math.sqrt(dt), spec.rudder_trim_limit_rad,
+                spec.rudder_trim_rate_limit_rad_s * dt, 1.0)
+    if kind is Disturbance.GPS_ERROR:
+        phi = gauss_markov_decay(dt, spec.gps_error_correlation_s)
+        return (spec.gps_error_std_m * math.sqrt(1.0 - phi**2) / scale, spec.gps_error_limit_m / scale, math.inf, phi)
+    return (spec.cross_track_drift_walk_mps_per_sqrt_s * math.sqrt(dt) / scale, spec.cross_track_drift_limit_mps / scale,
+            spec.cross_track_drift_rate_limit_mps_s * dt / scale, 1.0)
+
+
+def _feedforward(model: StateSpaceModel, k: FloatArray, b_d: FloatArray, c_d: FloatArray,
+                 kinds: Sequence[Disturbance]) -> FloatArray:
+    """K_d of the target calculation, 0 for the GPS error (the boat, C_Y x, is regulated, not the fix)."""
+    k_d = disturbance_feedforward(model, k, b_d, c_d)
+    for j, kind in enumerate(kinds):
+        if kind is Disturbance.GPS_ERROR:
+            k_d[:, j] = 0.0
+    return k_d
 
 
 def _step_limit(value: Any, nd: int) -> FloatArray:
@@ -418,11 +519,27 @@ def _step_limit(value: Any, nd: int) -> FloatArray:
     return limit
 
 
-def _require_observable(a_a: FloatArray, c_a: FloatArray, names: Sequence[str]) -> None:
-    """PBH test at z = 1, where the disturbances live: rank [A_a - I; C_a] = n_a."""
+def _require_observable(a_a: FloatArray, c_a: FloatArray, names: Sequence[str], decay: FloatArray | None = None) -> None:
+    """PBH test at each disturbance's own eigenvalue (z = 1 for the random walks, phi for the GPS error):
+    rank [A_a - z I; C_a] = n_a."""
     na = a_a.shape[0]
-    pbh = np.vstack([a_a - np.eye(na), c_a])
-    s = np.linalg.svd(pbh, compute_uv=False)
-    if s[-1] < 1e-9 * max(s[0], 1.0):
-        raise DesignError(f"the disturbances {list(names)} are not observable from (Y, psi, delta) on this model "
-                          f"(smallest singular value of [A_a - I; C_a] {s[-1]:.3g})")
+    modes = [1.0] if decay is None else sorted({float(z) for z in np.asarray(decay)})
+    for z in modes:
+        pbh = np.vstack([a_a - z * np.eye(na), c_a])
+        s = np.linalg.svd(pbh, compute_uv=False)
+        if s[-1] < 1e-9 * max(s[0], 1.0):
+            raise DesignError(f"the disturbances {list(names)} are not observable from (Y, psi, delta) on this model "
+                              f"(smallest singular value of [A_a - {z:.6g} I; C_a] {s[-1]:.3g})")
+
+
+def _decay(value: Any, nd: int) -> FloatArray:
+    """Phi's diagonal (n_d,), each in (0, 1]; 1 (random walks) for none."""
+    if value is None:
+        return np.ones(nd)
+    try:
+        decay = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"decay must be {nd} numbers in (0, 1]; found {value!r}") from exc
+    if decay.shape != (nd,) or not np.all((decay > 0) & (decay <= 1)):
+        raise ShapeError(f"decay must be {nd} numbers in (0, 1]; found {np.asarray(value).tolist()}")
+    return decay

@@ -14,6 +14,8 @@
     kalman:
       rudder_angle_max_rad: 0.174533     # Bryson delta_max of designs with the Kalman observer, rad
       cross_track_max_grid_m: [...]      # the y_max searched, tightest first: the first meeting every check
+      gps_error_state: false             # the GPS-error (Gauss-Markov) state in the Kalman design (.observer)
+      gps_error_limit_m: 2.0             # its estimate's clamp, m
       noise: {gps_white_m: 0.1, ...}     # .observer.ObserverNoise fields (SI units)
 
 Every section is optional (the defaults are the dataclasses'); an unknown
@@ -54,13 +56,20 @@ def _default_grid() -> tuple[float, ...]:
 
 @dataclass(frozen=True)
 class KalmanSettings:
-    """Designs with the Kalman observer: their Bryson delta_max (rad), the y_max searched (m), the noise."""
+    """Designs with the Kalman observer: their Bryson delta_max (rad), the y_max searched (m), the noise, and
+    whether the observer carries the GPS-error state (clamped to +-gps_error_limit_m)."""
 
     rudder_angle_max_rad: float = math.radians(10.0)
     cross_track_max_grid_m: tuple[float, ...] = field(default_factory=_default_grid)
     noise: ObserverNoise = ObserverNoise()
+    gps_error_state: bool = False
+    gps_error_limit_m: float = 2.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.gps_error_state, bool):
+            raise DesignError(f"gps_error_state must be true or false; found {self.gps_error_state!r}")
+        if not (math.isfinite(self.gps_error_limit_m) and self.gps_error_limit_m > 0):
+            raise DesignError(f"gps_error_limit_m must be finite and positive; found {self.gps_error_limit_m!r}")
         if not self.rudder_angle_max_rad > 0:
             raise DesignError(f"rudder_angle_max_rad must be positive (inf: no cost); found {self.rudder_angle_max_rad!r}")
         grid = tuple(float(v) for v in self.cross_track_max_grid_m)
@@ -103,12 +112,14 @@ class DesignConfig:
             f"{', '.join(f'{v:g}' for v in p.speeds_mps)} m/s (each beside {1000 * p.modelled_latency_s:.0f} ms; "
             f"lag identified at {p.reference_speed_mps:g} m/s)",
             f"kalman: delta_max {math.degrees(k.rudder_angle_max_rad):g} deg, cross-track maxima searched "
-            f"{list(k.cross_track_max_grid_m)} m, noise "
+            f"{list(k.cross_track_max_grid_m)} m, GPS-error state "
+            f"{f'on (clamped to {k.gps_error_limit_m:g} m)' if k.gps_error_state else 'off'}, noise "
             + ", ".join(f"{f.name} {getattr(k.noise, f.name):g}" for f in dataclasses.fields(ObserverNoise)),
         ]
 
 
-def _section(path: str, key: str, data: Any, cls: type[Any], *, tuples: tuple[str, ...] = ()) -> Any:
+def _section(path: str, key: str, data: Any, cls: type[Any], *, tuples: tuple[str, ...] = (),
+             bools: tuple[str, ...] = ()) -> Any:
     if data is None:
         return cls()
     if not isinstance(data, Mapping):
@@ -125,6 +136,9 @@ def _section(path: str, key: str, data: Any, cls: type[Any], *, tuples: tuple[st
             value = tuple(value)
             if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
                 raise DesignConfigError(f"{path}: {key}.{name} must be numbers; found {list(value)}")
+        elif name in bools:
+            if not isinstance(value, bool):
+                raise DesignConfigError(f"{path}: {key}.{name} must be true or false; found {value!r}")
         elif name == "frequency_points":
             if isinstance(value, bool) or not isinstance(value, int):
                 raise DesignConfigError(f"{path}: {key}.{name} must be an integer; found {value!r}")
@@ -150,7 +164,8 @@ def design_config_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") 
         raise DesignConfigError(f"{source}: 'kalman' must be a mapping; found {type(kalman_data).__name__}")
     kalman_data = dict(kalman_data or {})
     noise = _section(source, "kalman.noise", kalman_data.pop("noise", None), ObserverNoise)
-    settings = _section(source, "kalman", kalman_data, KalmanSettings, tuples=("cross_track_max_grid_m",))
+    settings = _section(source, "kalman", kalman_data, KalmanSettings, tuples=("cross_track_max_grid_m",),
+                        bools=("gps_error_state",))
     settings = dataclasses.replace(settings, noise=noise)
     observer = data.get("observer", "okid")
     refuse = data.get("refuse", ["kalman"])

@@ -74,6 +74,7 @@ def return_from(design: ControllerDesign, start_m: float, *, design_speed_mps: f
     power = model.normalization.cross_track_power
     x = np.linalg.pinv(model.c) @ np.array([start_m / v**power, 0.0, 0.0])
     controller = LqgController(design)
+    controller.reset()  # as core.control.control_loop starts a line (the disturbance estimates settle first)
     limit = design.rudder_rate_limit_rad_s
     steps = max(1, round(seconds / model.dt_s))
     tail_steps = max(1, round(tail_s / model.dt_s))
