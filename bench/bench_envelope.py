@@ -6,7 +6,8 @@ drives it at 1.5, 2.5 and 3.5 m/s (500 m each, its own rudder, sensors,
 lags, latency and current; the trolling motor), OKID (p = 80) + ERA/DC give
 an order-4 EXACT model, atlantis-design's defaults design on it (the
 paper's observer, OKID's G: "lqg"), and so does its robust design with the
-Kalman observer of params/design/design.yaml ("lqg_kalman"); each, and the
+Kalman observer of params/design/design.yaml ("lqg_kalman"), and the same with
+the GPS-error state (core.control.disturbance's gps_error, "lqg_gps"); each, and the
 ILOS baseline of params/ilos_controller.yaml ("ilos"), then flies the
 condition from 2 m off a straight line for --duration-s, per seed. The LQGs
 fly through core.control.control_loop.ControlLoop (the lqg_controller
@@ -19,13 +20,17 @@ counts its resets by the innovation gate.
 
 Writes out/bench/envelope.json (and out/bench/figures/envelope.png: TSE std per condition)::
 
-    {"conditions": {NAME: {"plant": {...}, "lqg": PER, "lqg_kalman": PER, "ilos": PER}}, "settings": {...}}
+    {"conditions": {NAME: {"plant": {...}, "lqg": PER, "lqg_kalman": PER, "lqg_gps": PER, "ilos": PER}},
+     "settings": {...}}
 
-PER holds per-seed lists tse_std_m, tse_mean_m, ste_std_m, ste_mean_m,
+PER holds per-seed lists tse_std_m, tse_mean_m, tse_rms_m, ste_std_m, ste_mean_m,
 rate_limited_fraction, worst_tse_after_settling_m, estimator_resets and the
 counts runs and lost (a run is lost when |TSE| exceeds 2 m after settling,
 60 s). TSE is the true cross-track (the boat on the line), STE the measured
-one (the GPS's). Evaluation seeds 1-5; nothing here is tuned.
+one (the GPS's); tse_rms_m = sqrt(mean TSE^2) counts the offset a slow estimation error
+holds over a run, which the std does not (the GPS-error state's error is that slow). Evaluation
+seeds 1-5; the GPS-error state's settings were chosen on seeds 91-93 (--design-config and
+--contenders are for such tuning runs).
 """
 
 from __future__ import annotations
@@ -119,6 +124,7 @@ CONDITIONS = (
     Condition("tuning-mid", "tuning-mid", {"cruise_speed_mps": 2.0}),
 )
 QUICK = ("nominal-2", "slow-1.5-stall-misaligned", "gusty-wing")
+CONTENDERS = ("lqg", "lqg_kalman", "lqg_gps", "ilos")
 
 
 def ilos_parameters() -> IlosParameters:
@@ -154,23 +160,31 @@ def identified_model(condition: Condition, *, seed: int, p: int = 80) -> StateSp
     return identify(records, p=p, order=4, normalization=Normalization.EXACT).model
 
 
-def designs(model: StateSpaceModel, config: DesignConfig) -> dict[str, ControllerDesign | str]:
-    """The tool's default design (OKID's G) and its robust design with the Kalman observer (or why none)."""
+def designs(model: StateSpaceModel, config: DesignConfig, chosen: tuple[str, ...] = ("lqg", "lqg_kalman", "lqg_gps")
+            ) -> dict[str, ControllerDesign | str]:
+    """The tool's default design (OKID's G) and its robust designs with the Kalman observer, without the GPS-error
+    state and with it (whatever the configuration says), or why none."""
     out: dict[str, ControllerDesign | str] = {}
     spec = default_disturbances(2.0)
-    try:
-        out["lqg"] = default_cross_track_max(model, kind=ControllerKind.LQG, design_speed_mps=2.0, rudder_rate_max_rad_s=RATE_LIMIT,
-                                             form=EstimatorForm.CURRENT, disturbances=spec,
-                                             grid_m=[y for y in MARGIN_GRID_M if y >= DEFAULT_MIN_CROSS_TRACK_MAX_M])[1]
-    except Exception as exc:  # the tool refuses: said in the results
-        out["lqg"] = f"refused: {exc}"
-    try:
-        out["lqg_kalman"] = robust_cross_track_max(model, config, observer="kalman", design_speed_mps=2.0,
-                                                   rudder_rate_max_rad_s=RATE_LIMIT,
-                                                   rudder_angle_max_rad=config.kalman.rudder_angle_max_rad,
-                                                   form=EstimatorForm.CURRENT, disturbances=spec)[1]
-    except Exception as exc:
-        out["lqg_kalman"] = f"refused: {exc}"
+    if "lqg" in chosen:
+        try:
+            out["lqg"] = default_cross_track_max(
+                model, kind=ControllerKind.LQG, design_speed_mps=2.0, rudder_rate_max_rad_s=RATE_LIMIT,
+                form=EstimatorForm.CURRENT, disturbances=spec,
+                grid_m=[y for y in MARGIN_GRID_M if y >= DEFAULT_MIN_CROSS_TRACK_MAX_M])[1]
+        except Exception as exc:  # the tool refuses: said in the results
+            out["lqg"] = f"refused: {exc}"
+    for key, gps in (("lqg_kalman", False), ("lqg_gps", True)):
+        if key not in chosen:
+            continue
+        kalman = replace(config, kalman=replace(config.kalman, gps_error_state=gps))
+        try:
+            out[key] = robust_cross_track_max(model, kalman, observer="kalman", design_speed_mps=2.0,
+                                              rudder_rate_max_rad_s=RATE_LIMIT,
+                                              rudder_angle_max_rad=config.kalman.rudder_angle_max_rad,
+                                              form=EstimatorForm.CURRENT, disturbances=spec)[1]
+        except Exception as exc:
+            out[key] = f"refused: {exc}"
     return out
 
 
@@ -197,6 +211,7 @@ def score(run: OfflineRun, resets: int) -> dict[str, float | int]:
     tse, ste = run.true_cross_track_m[keep], run.cross_track_m[keep]
     finite = bool(np.all(np.isfinite(tse)))
     return {"tse_std_m": float(tse.std()) if finite else math.inf, "tse_mean_m": float(tse.mean()) if finite else math.inf,
+            "tse_rms_m": float(np.sqrt(np.mean(tse**2))) if finite else math.inf,
             "ste_std_m": float(ste.std()), "ste_mean_m": float(ste.mean()),
             "rate_limited_fraction": float(np.mean(np.abs(run.command_rad_s[keep]) >= RATE_LIMIT * 0.999)),
             "worst_tse_after_settling_m": float(np.max(np.abs(tse))) if finite else math.inf,
@@ -225,6 +240,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="*", help="evaluation seeds (default 1 2; --full: 1-5)")
     parser.add_argument("--duration-s", type=float, default=300.0)
     parser.add_argument("--output", type=Path, default=ROOT / "out" / "bench" / "envelope.json")
+    parser.add_argument("--design-config", type=Path, default=PARAMS / "design" / "design.yaml",
+                        help="design configuration of the Kalman designs (default params/design/design.yaml)")
+    parser.add_argument("--contenders", nargs="*", choices=list(CONTENDERS), default=list(CONTENDERS),
+                        help="the contenders flown (default all)")
     parser.add_argument("--plot-only", action="store_true", help="only draw figures/envelope.png from --output")
     add_options(parser)
     args = parser.parse_args(argv)
@@ -239,11 +258,12 @@ def main(argv: list[str] | None = None) -> int:
     results: dict[str, Any] = {"conditions": {}, "settings": {
         "duration_s": args.duration_s, "settle_s": SETTLE_S, "lost_m": LOST_M, "start_off_m": START_OFF_M, "seeds": seeds,
         "loop": "atlantis_sim.core.offline.run_offline; LQGs through core.control.control_loop.ControlLoop",
-        "backend": args.backend}}
+        "backend": args.backend, "design_config": str(args.design_config), "contenders": args.contenders}}
     started = time.monotonic()
     chosen = [c.name for c in CONDITIONS if c.name in names]
     with cells(parser, args) as runner:
-        values = runner.map(condition_cell, [(name, seeds, args.duration_s) for name in chosen], labels=chosen,
+        values = runner.map(condition_cell, [(name, seeds, args.duration_s, str(args.design_config), tuple(args.contenders))
+                                             for name in chosen], labels=chosen,
                             bound_s=CELL_BOUND_S * len(seeds) * args.duration_s / 300.0)
     for name, value in zip(chosen, values, strict=True):
         if value is not None:
@@ -257,12 +277,12 @@ def main(argv: list[str] | None = None) -> int:
     return runner.exit_code()
 
 
-def condition_cell(item: tuple[str, list[int], float]) -> tuple[dict[str, Any], list[str]]:
+def condition_cell(item: tuple[str, list[int], float, str, tuple[str, ...]]) -> tuple[dict[str, Any], list[str]]:
     """One condition of the envelope (a job of the sweep interface): identify on its boat, design, fly every
     contender on every seed; its entry of envelope.json and the lines to print."""
-    name, seeds, duration_s = item
+    name, seeds, duration_s, config_path, chosen = item
     condition = next(c for c in CONDITIONS if c.name == name)
-    config = load_design_config(PARAMS / "design" / "design.yaml")
+    config = load_design_config(config_path)
     ilos = ilos_parameters()
     lines: list[str] = []
     preset = condition.load()
@@ -270,13 +290,15 @@ def condition_cell(item: tuple[str, list[int], float]) -> tuple[dict[str, Any], 
     entry: dict[str, Any] = {"plant": {"preset": condition.preset, **preset.to_dict()["plant"],
                                        **preset.to_dict()["variation"], **{k: v for k, v in condition.plant.items()}}}
     contenders: dict[str, Callable[[], tuple[Law, ControlLoop | None]] | str] = {}
-    for key, design in designs(model, config).items():
+    for key, design in designs(model, config, chosen).items():
         if isinstance(design, str):
             contenders[key] = design
         else:
             contenders[key] = lambda design=design: loop_law(design)
-            entry[f"{key}_design"] = {"cross_track_max_m": _y_max(design), "observer": key.removeprefix("lqg").strip("_") or "okid"}
-    contenders["ilos"] = lambda: (IlosController(ilos).step, None)
+            entry[f"{key}_design"] = {"cross_track_max_m": _y_max(design), "observer": "okid" if key == "lqg" else "kalman",
+                                      "disturbances": [] if design.augmentation is None else list(design.augmentation.names)}
+    if "ilos" in chosen:
+        contenders["ilos"] = lambda: (IlosController(ilos).step, None)
     for key, make in contenders.items():
         if isinstance(make, str):
             entry[key] = {"refused": make, "runs": 0, "lost": 0}
@@ -291,6 +313,7 @@ def condition_cell(item: tuple[str, list[int], float]) -> tuple[dict[str, Any], 
         entry[key] = per = summarize(scores)
         lines.append(f"{condition.name:28s} {key:11s} TSE std {np.mean(per['tse_std_m']):.3f} "
                      f"[{min(per['tse_std_m']):.3f}-{max(per['tse_std_m']):.3f}] m, TSE mean {np.mean(per['tse_mean_m']):+.3f} m, "
+                     f"TSE rms {np.mean(per['tse_rms_m']):.3f} m, "
                      f"STE std {np.mean(per['ste_std_m']):.3f} m, rate-limited {np.mean(per['rate_limited_fraction']):.3f}, "
                      f"resets {int(sum(per['estimator_resets']))}, lost {per['lost']}/{per['runs']}")
     return entry, lines
@@ -304,7 +327,7 @@ def plot(results: dict[str, Any], path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     names = list(results["conditions"])
-    keys = [k for k in ("lqg", "lqg_kalman", "ilos") if any(k in results["conditions"][n] for n in names)]
+    keys = [k for k in ("lqg", "lqg_kalman", "lqg_gps", "ilos") if any(k in results["conditions"][n] for n in names)]
     fig, ax = plt.subplots(figsize=(max(6.0, 1.1 * len(names)), 4.5))
     width = 0.8 / max(1, len(keys))
     for j, key in enumerate(keys):

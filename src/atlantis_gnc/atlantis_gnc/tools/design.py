@@ -2,7 +2,7 @@
 
     atlantis-design MODEL.yaml -o CONTROLLER.yaml [--cross-track-max-m Y] [--rudder-angle-max-deg 10] [--design-speed-mps 2]
                     [--form current|predictor] [--disturbances rudder_trim|both|cross_track_drift|none]
-                    [--observer okid|kalman] [--config DESIGN.yaml]
+                    [--observer okid|kalman] [--gps-error-state | --no-gps-error-state] [--config DESIGN.yaml]
                     [--latency-s 0.02] [--return-from-m 2 5 8] [--rudder-stop-deg 25] [--force] [--family-dir DIR]
 
 Robust criteria: every design is also evaluated on the identified
@@ -13,7 +13,8 @@ the criteria of the design configuration (``params/design/design.yaml``,
 :mod:`atlantis_gnc.core.design.config`: disk margin >= 0.5, Ms <= 2). The
 observer is OKID's G by default (the paper's, eq. 31) or, with ``--observer
 kalman``, a Kalman gain designed from the sensors' noise and an input process
-noise (:mod:`atlantis_gnc.core.design.observer`, current form); then y_max is
+noise (:mod:`atlantis_gnc.core.design.observer`, current form; ``--gps-error-state``, default the
+configuration's kalman.gps_error_state, adds the GPS's slow error as a Gauss-Markov state); then y_max is
 the tightest of the configuration's grid that meets the criteria (and the
 checks below), and a design that misses them is refused unless --force. With
 the Kalman observer the same K with OKID's G is printed beside it.
@@ -394,6 +395,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--observer", choices=list(OBSERVERS), default=None,
                         help="the LQG's observer: okid (the identified G, the paper's) or kalman (designed from the "
                              "configuration's noise, current form); default: the configuration's observer")
+    parser.add_argument("--gps-error-state", action=argparse.BooleanOptionalAction, default=None,
+                        help="with the kalman observer, estimate the GPS's slow error as a Gauss-Markov state "
+                             "(core.control.disturbance's gps_error: the boat's position is regulated, not the fix); "
+                             "default: the configuration's kalman.gps_error_state")
     parser.add_argument("--config", type=Path, default=None,
                         help="design configuration (robust criteria, perturbations, observer noise; default: the "
                              "installed params/design/design.yaml)")
@@ -429,6 +434,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = load_design_config(args.config or default_config_path())
         observer = args.observer or config.observer
+        if args.gps_error_state is not None:
+            config = replace(config, kalman=replace(config.kalman, gps_error_state=args.gps_error_state))
+        if args.gps_error_state and observer != "kalman":
+            raise DesignError("--gps-error-state is a state of the kalman observer's design (--observer kalman); "
+                              "with OKID's G, core.control.disturbance.augment can carry it (observable, stable), "
+                              "but the tool does not offer that design")
         model = load_model(args.model, require_observer=args.kind == "lqg")
         signs = physical_signs(model) if model.n_outputs == 3 and model.n_inputs == 1 else None
         if signs is not None and signs.problems and not args.force:

@@ -26,9 +26,15 @@ kalman:
   # a disk margin of 0.5 there (0.35 at 0.3 m), with it every y_max from 0.1 m does (0.75 at 0.3 m).
   rudder_angle_max_rad: 0.174533
   cross_track_max_grid_m: [0.05, 0.075, 0.1, 0.15, 0.2, 0.3, 0.5, 0.8, 1.0]   # tightest first
+  # the GPS's slow error as a Gauss-Markov state of the observer (core/control/disturbance.py gps_error; its std and
+  # correlation are noise.gps_slow_m and noise.gps_slow_correlation_s): the controller then regulates the boat's
+  # estimated position, not the fix (atlantis-design --gps-error-state / --no-gps-error-state)
+  gps_error_state: false
+  gps_error_limit_m: 2.0         # m, the clamp of its estimate
   noise:
     gps_white_m: 0.1             # m per fix: a DGPS/SBAS receiver's epoch noise (params/plants/noisy-gps.yaml: 0.3)
-    gps_slow_m: 0.36             # m, the slow error taken as white (the paper's navigation sensor error)
+    gps_slow_m: 0.36             # m, the slow error (the paper's navigation sensor error): white without the GPS-error state
+    gps_slow_correlation_s: 60.0 # s, its correlation time (the GPS-error state only; the simulator's 30 s, 120 s long)
     gps_velocity_mps: 0.04       # m/s per axis (u-blox F9P / Garmin 16x: 0.05)
     rudder_angle_rad: 0.003491   # 0.2 deg, the rudder sensor
     input_noise_rad_s: 0.1       # rad/s, the rudder-rate input noise: the loop-transfer-recovery knob

@@ -181,9 +181,8 @@ def with_kalman_observer(design: ControllerDesign, noise: ObserverNoise, *, gps_
     if design.form is not EstimatorForm.CURRENT:
         raise DesignError("the Kalman observer is designed for the current estimator form (--form current)")
     if gps_error_state:
-        augmentation = extend_augmentation(design.model, design.k, design.augmentation,
-                                           gps_error_spec(noise, limit_m=gps_error_limit_m))
-        design = replace(design, augmentation=augmentation)
+        design = replace(design, augmentation=extend_augmentation(design.model, design.k, design.augmentation,
+                                                                  gps_error_spec(noise, limit_m=gps_error_limit_m)))
     _, g_a = kalman_gain(design, noise)
     n = design.model.n_states
     model = design.model.replace(g=g_a[:n])
