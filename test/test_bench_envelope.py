@@ -18,7 +18,7 @@ from atlantis_gnc.tools.design import default_disturbances, normalized_cross_tra
 from atlantis_sim.core.offline import OfflineRun
 
 ROOT = Path(__file__).resolve().parent.parent
-PER_KEYS = {"tse_std_m", "tse_mean_m", "ste_std_m", "ste_mean_m", "rate_limited_fraction", "worst_tse_after_settling_m",
+PER_KEYS = {"tse_std_m", "tse_mean_m", "tse_rms_m", "ste_std_m", "ste_mean_m", "rate_limited_fraction", "worst_tse_after_settling_m",
             "estimator_resets", "runs", "lost"}
 
 
@@ -59,6 +59,7 @@ def test_a_run_is_lost_past_two_metres_after_settling_and_the_schema_is_the_issu
     assert set(per) == PER_KEYS
     assert per["runs"] == 3 and per["lost"] == 1 and per["estimator_resets"] == [0, 0, 2]
     assert per["tse_mean_m"][0] == pytest.approx(0.1) and per["ste_mean_m"][0] == pytest.approx(0.2)
+    assert per["tse_rms_m"][0] == pytest.approx(0.1) and per["tse_std_m"][0] == pytest.approx(0.0, abs=1e-12)
     assert per["worst_tse_after_settling_m"] == pytest.approx([0.1, 0.1, 2.5])
 
 

@@ -186,28 +186,40 @@ def test_extending_an_augmentation_keeps_its_states_and_refuses_nothing_to_add()
 
 
 def _fly(design: ControllerDesign, *, seed: int, seconds: float = 3000.0, slow_m: float = 0.36,
-         correlation_s: float = 60.0) -> tuple[float, float, float]:
-    """(RMS of the fix's error, RMS of the position estimate's error, RMS of the true cross-track), m, on the
-    linear boat (the design's own model) with a Gauss-Markov GPS error on the cross-track, white GPS noise (0.1 m),
-    velocity noise on the azimuth (0.04 m/s) and a rudder-rate process noise."""
+         correlation_s: float = 60.0, check_steps: int = 0) -> tuple[float, float, float]:
+    """(RMS of the fix's error, RMS of the position estimate's error, RMS of the true cross-track), m, after 300 s,
+    on the linear boat (the design's own model) with a Gauss-Markov GPS error on the cross-track, white GPS noise
+    (0.1 m), velocity noise on the azimuth (0.04 m/s) and a rudder-rate process noise.
+
+    The controller is the current form's equations (fast); for the first `check_steps` steps LqgController runs
+    beside it and must agree (no saturation, no clamp reached on this boat)."""
     rng = np.random.default_rng(seed)
     model = design.model
+    a_a, b_a, c_a, _, k_a = design.matrices()
+    m_gain = design.current_gain()
+    n = model.n_states
     phi = math.exp(-DT / correlation_s)
     controller = LqgController(design)
-    x = np.zeros(model.n_states)
+    x, z = np.zeros(n), np.zeros(a_a.shape[0])
     e = slow_m * rng.standard_normal()
     fix, estimate, true = [], [], []
     for k in range(round(seconds / DT)):
         y_true = model.c @ x
         y = y_true + np.array([(e + 0.1 * rng.standard_normal()) / V**2, 0.04 / V * rng.standard_normal() / V,
                                math.radians(0.2) * rng.standard_normal()])
-        r = controller.step(y)
+        z_post = z + m_gain @ (y - c_a @ z)
+        u = float(-(k_a @ z_post)[0])
+        if k < check_steps:
+            r = controller.step(y)
+            assert r.rudder_rate_rad_s == pytest.approx(u, rel=1e-9, abs=1e-12)
+            np.testing.assert_allclose(r.x_hat_filtered, z_post, rtol=1e-9, atol=1e-12)  # type: ignore[arg-type]
         if k * DT >= 300.0:
-            position = float(model.c[0] @ r.x_hat_filtered[:model.n_states])  # type: ignore[index]
+            position = float(model.c[0] @ z_post[:n])
             fix.append((y[0] - y_true[0]) * V**2)
             estimate.append((position - y_true[0]) * V**2)
             true.append(y_true[0] * V**2)
-        x = model.a @ x + model.b[:, 0] * (r.rudder_rate_rad_s + 0.02 * rng.standard_normal())
+        z = a_a @ z_post + b_a[:, 0] * u
+        x = model.a @ x + model.b[:, 0] * (u + 0.02 * rng.standard_normal())
         e = phi * e + slow_m * math.sqrt(1 - phi**2) * rng.standard_normal()
     rms = [float(np.sqrt(np.mean(np.square(v)))) for v in (fix, estimate, true)]
     return rms[0], rms[1], rms[2]
@@ -218,7 +230,7 @@ def test_on_a_linear_boat_the_position_estimate_is_closer_to_the_truth_than_the_
     0.26 m with the state, 0.40, 0.33, 0.37 m without it; the true cross-track follows the estimate's error."""
     without = with_kalman_observer(_design(), NOISE)
     for seed in (1, 2, 3):
-        fix, estimate, tse = _fly(gps_design, seed=seed, seconds=6000.0)
+        fix, estimate, tse = _fly(gps_design, seed=seed, seconds=6000.0, check_steps=200 if seed == 1 else 0)
         assert estimate < 0.9 * fix, (fix, estimate)
         _, estimate_without, tse_without = _fly(without, seed=seed, seconds=6000.0)
         assert estimate < 0.95 * estimate_without and tse < 0.95 * tse_without, (estimate, estimate_without, tse,

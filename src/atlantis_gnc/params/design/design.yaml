@@ -34,7 +34,7 @@ kalman:
   noise:
     gps_white_m: 0.1             # m per fix: a DGPS/SBAS receiver's epoch noise (params/plants/noisy-gps.yaml: 0.3)
     gps_slow_m: 0.36             # m, the slow error (the paper's navigation sensor error): white without the GPS-error state
-    gps_slow_correlation_s: 60.0 # s, its correlation time (the GPS-error state only; the simulator's 30 s, 120 s long)
+    gps_slow_correlation_s: 3.0  # s, its design correlation time (the GPS-error state only); see below
     gps_velocity_mps: 0.04       # m/s per axis (u-blox F9P / Garmin 16x: 0.05)
     rudder_angle_rad: 0.003491   # 0.2 deg, the rudder sensor
     input_noise_rad_s: 0.1       # rad/s, the rudder-rate input noise: the loop-transfer-recovery knob
