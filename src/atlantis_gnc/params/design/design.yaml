@@ -34,7 +34,12 @@ kalman:
   noise:
     gps_white_m: 0.1             # m per fix: a DGPS/SBAS receiver's epoch noise (params/plants/noisy-gps.yaml: 0.3)
     gps_slow_m: 0.36             # m, the slow error (the paper's navigation sensor error): white without the GPS-error state
-    gps_slow_correlation_s: 3.0  # s, its design correlation time (the GPS-error state only); see below
+    # s, the slow error's correlation time in the GPS-error state's design (unused without the state). Tuned, not the
+    # physical 30-120 s: on seeds 91-93 (nominal-2, noisy-gps-0.3, long-correlation, 300 s runs) the mean TSE rms
+    # was 0.267 m at 0.5 s, 0.266 at 1, 0.272 at 2, 0.278 at 3, 0.289 at 5, 0.312 at 10, 0.342 at 20, 0.361 at 30,
+    # 0.39 at 60 (lqg_kalman 0.283): with the physical time the state holds the fix's error at the line's start
+    # for minutes, a TSE offset that the TSE std does not show (bench/bench_envelope.py's tse_rms_m)
+    gps_slow_correlation_s: 1.0
     gps_velocity_mps: 0.04       # m/s per axis (u-blox F9P / Garmin 16x: 0.05)
     rudder_angle_rad: 0.003491   # 0.2 deg, the rudder sensor
     input_noise_rad_s: 0.1       # rad/s, the rudder-rate input noise: the loop-transfer-recovery knob
