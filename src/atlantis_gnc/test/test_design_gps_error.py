@@ -250,3 +250,24 @@ def test_the_configuration_switches_the_gps_state_on_with_its_clamp(tmp_path: Pa
     path.write_text(SHIPPED.read_text().replace("gps_error_limit_m: 2.0", "gps_error_limit_m: -1.0"))
     with pytest.raises(DesignConfigError, match="gps_error_limit_m must be finite and positive"):
         load_design_config(path)
+
+
+def test_the_tool_designs_the_gps_error_state_with_the_kalman_observer_only(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from atlantis_gnc.tools import design as tool
+
+    bench_model = SHIPPED.parents[2] / "bench" / "bench_control_model.yaml"
+    out = tmp_path / "gps.yaml"
+    code = tool.main([str(bench_model), "-o", str(out), "--observer", "kalman", "--gps-error-state",
+                      "--cross-track-max-m", "0.3", "--return-from-m", "--config", str(SHIPPED)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "GPS-error state on (clamped to 2 m)" in text and "'gps_error'" in text
+    design = load_controller(out)
+    assert design.augmentation is not None and design.augmentation.names == ("rudder_trim", "gps_error")
+    assert {**design.model.provenance, **design.provenance}["gps_error_state"] is True
+    code = tool.main([str(bench_model), "-o", str(tmp_path / "okid.yaml"), "--observer", "okid", "--gps-error-state",
+                      "--config", str(SHIPPED)])
+    err = capsys.readouterr().err
+    assert code == 2 and "--gps-error-state is a state of the kalman observer's design" in err
+    assert not (tmp_path / "okid.yaml").exists()

@@ -61,7 +61,8 @@ class ObserverNoise:
 
     gps_white_m : white GPS position noise per fix, m (per axis).
     gps_slow_m : the slow GPS error's standard deviation, m (taken as white without the GPS-error state).
-    gps_slow_correlation_s : its correlation time T_gps, s (used by the GPS-error state only).
+    gps_slow_correlation_s : its correlation time T_gps in the design, s (the GPS-error state only; default 1 s,
+        params/design/design.yaml's, tuned on the envelope rather than the physical 30-120 s).
     gps_velocity_mps : white GPS velocity noise per axis, m/s.
     rudder_angle_rad : rudder-angle sensor noise, rad.
     input_noise_rad_s : q_u, the rudder-rate input noise per sample, rad/s (the loop-transfer-recovery knob).
@@ -72,7 +73,7 @@ class ObserverNoise:
 
     gps_white_m: float = 0.1
     gps_slow_m: float = 0.36
-    gps_slow_correlation_s: float = 60.0
+    gps_slow_correlation_s: float = 1.0
     gps_velocity_mps: float = 0.04
     rudder_angle_rad: float = math.radians(0.2)
     input_noise_rad_s: float = 0.1
