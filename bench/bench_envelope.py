@@ -115,6 +115,7 @@ CONDITIONS = (
     Condition("cross-current", "cross-current", {}),
     Condition("latency-60", "latency-60", {}),
     Condition("rtk-trolling-2", "rtk", {"cruise_speed_mps": 2.0}),
+    Condition("misaligned-current-0.1", "stall-misaligned", {"cruise_speed_mps": 2.0, "current_north_mps": 0.1}),
 )
 QUICK = ("nominal-2", "slow-1.5-stall-misaligned", "gusty-wing")
 
@@ -172,8 +173,9 @@ def designs(model: StateSpaceModel, config: DesignConfig) -> dict[str, Controlle
     return out
 
 
-def loop_law(design: ControllerDesign) -> tuple[Law, ControlLoop]:
-    """The lqg_controller node's logic on the offline loop's track errors (stamps from the GNC period)."""
+def loop_law(design: ControllerDesign, frozen: list[bool] | None = None) -> tuple[Law, ControlLoop]:
+    """The lqg_controller node's logic on the offline loop's track errors (stamps from the GNC period); each
+    step's `disturbances_frozen` is appended to `frozen`."""
     loop = ControlLoop(design)
     clock = itertools.count()
 
@@ -185,12 +187,18 @@ def loop_law(design: ControllerDesign) -> tuple[Law, ControlLoop]:
                          azimuth_error_normalized=e.azimuth_error_normalized, speed_mps=e.speed_mps,
                          normalization_speed_mps=e.normalization_speed_mps)
         d = loop.step(c, stamp)
+        if frozen is not None:
+            last = loop.controller.last
+            frozen.append(bool(last is not None and last.disturbances_frozen))
         return 0.0 if d is None else d.rudder_rate_rad_s
 
     return law, loop
 
 
-def score(run: OfflineRun, resets: int) -> dict[str, float | int]:
+def score(run: OfflineRun, resets: int, loop: ControlLoop | None = None,
+          frozen: list[bool] | None = None) -> dict[str, float | int | None]:
+    """One run's figures after settling; with the LQG's loop, also the fraction of those steps whose disturbance
+    estimates were frozen and the final rudder-trim estimate (deg; None without a trim state)."""
     keep = run.time_s >= SETTLE_S
     tse, ste = run.true_cross_track_m[keep], run.cross_track_m[keep]
     finite = bool(np.all(np.isfinite(tse)))
@@ -198,10 +206,19 @@ def score(run: OfflineRun, resets: int) -> dict[str, float | int]:
             "ste_std_m": float(ste.std()), "ste_mean_m": float(ste.mean()),
             "rate_limited_fraction": float(np.mean(np.abs(run.command_rad_s[keep]) >= RATE_LIMIT * 0.999)),
             "worst_tse_after_settling_m": float(np.max(np.abs(tse))) if finite else math.inf,
-            "estimator_resets": int(resets)}
+            "estimator_resets": int(resets), **_estimator_figures(run, loop, frozen)}
 
 
-def summarize(scores: list[dict[str, float | int]]) -> dict[str, Any]:
+def _estimator_figures(run: OfflineRun, loop: ControlLoop | None, frozen: list[bool] | None) -> dict[str, float | None]:
+    if loop is None or frozen is None:
+        return {}
+    steady = np.asarray(frozen, dtype=bool)[-int(np.sum(run.time_s >= SETTLE_S)):] if frozen else np.zeros(0, bool)
+    trim = loop.controller.disturbance_estimates.get("rudder_trim")
+    return {"disturbances_frozen_fraction": float(steady.mean()) if steady.size else 0.0,
+            "rudder_trim_estimate_deg": None if trim is None else math.degrees(trim)}
+
+
+def summarize(scores: list[dict[str, float | int | None]]) -> dict[str, Any]:
     """PER of the issue's schema: per-seed lists of each figure, and the counts runs and lost (|TSE| > 2 m after
     settling)."""
     per: dict[str, Any] = {name: [s[name] for s in scores] for name in (scores[0] if scores else {})}
@@ -267,30 +284,35 @@ def condition_cell(item: tuple[str, list[int], float]) -> tuple[dict[str, Any], 
     model = identified_model(condition, seed=1000)
     entry: dict[str, Any] = {"plant": {"preset": condition.preset, **preset.to_dict()["plant"],
                                        **preset.to_dict()["variation"], **{k: v for k, v in condition.plant.items()}}}
-    contenders: dict[str, Callable[[], tuple[Law, ControlLoop | None]] | str] = {}
+    contenders: dict[str, ControllerDesign | str | None] = {}
     for key, design in designs(model, config).items():
         if isinstance(design, str):
             contenders[key] = design
         else:
-            contenders[key] = lambda design=design: loop_law(design)
+            contenders[key] = design
             entry[f"{key}_design"] = {"cross_track_max_m": _y_max(design), "observer": key.removeprefix("lqg").strip("_") or "okid"}
-    contenders["ilos"] = lambda: (IlosController(ilos).step, None)
-    for key, make in contenders.items():
-        if isinstance(make, str):
-            entry[key] = {"refused": make, "runs": 0, "lost": 0}
-            lines.append(f"{condition.name:28s} {key:11s} {make}")
+    contenders["ilos"] = None
+    for key, design in contenders.items():
+        if isinstance(design, str):
+            entry[key] = {"refused": design, "runs": 0, "lost": 0}
+            lines.append(f"{condition.name:28s} {key:11s} {design}")
             continue
         scores = []
         for seed in seeds:
-            law, loop = make()
-            norm = Normalization.NONE if key == "ilos" else Normalization.EXACT
-            scores.append(score(fly(condition, law, seed, duration_s, norm),
-                                0 if loop is None else loop.counters.gate_resets))
+            if design is None:
+                run = fly(condition, IlosController(ilos).step, seed, duration_s, Normalization.NONE)
+                scores.append(score(run, 0))
+                continue
+            frozen: list[bool] = []
+            law, loop = loop_law(design, frozen)
+            scores.append(score(fly(condition, law, seed, duration_s, Normalization.EXACT), loop.counters.gate_resets,
+                                loop, frozen))
         entry[key] = per = summarize(scores)
         lines.append(f"{condition.name:28s} {key:11s} TSE std {np.mean(per['tse_std_m']):.3f} "
                      f"[{min(per['tse_std_m']):.3f}-{max(per['tse_std_m']):.3f}] m, TSE mean {np.mean(per['tse_mean_m']):+.3f} m, "
                      f"STE std {np.mean(per['ste_std_m']):.3f} m, rate-limited {np.mean(per['rate_limited_fraction']):.3f}, "
-                     f"resets {int(sum(per['estimator_resets']))}, lost {per['lost']}/{per['runs']}")
+                     f"resets {int(sum(per['estimator_resets']))}, lost {per['lost']}/{per['runs']}"
+                     + (f", frozen {np.mean(per['disturbances_frozen_fraction']):.3f}" if "disturbances_frozen_fraction" in per else ""))
     return entry, lines
 
 

@@ -6,8 +6,9 @@ but from offline passes; the controller is the design tool's default (its
 form, its disturbance states, the smallest y_max of its grid keeping a delay
 margin of one GNC period). The plant is atlantis_sim's with the actuator's
 0.02 s command latency. `data/demo_model_trim_windup.yaml` is a model the
-demo identified from its bags, on which the trim estimate once wound up at
-the rudder's angle stops during a 5 m approach (the loop then limit-cycled).
+demo identified from its bags, on which a trim estimate propagated with the
+command instead of the rate that moved the rudder winds up at the rudder's
+angle stops during a 5 m approach (the loop then limit-cycles).
 """
 
 import itertools
@@ -134,32 +135,64 @@ def test_default_design_file_loads_with_its_anti_windup(model, tmp_path):
     loaded = load_controller(tmp_path / "controller.yaml")
     assert loaded.augmentation is not None and loaded.augmentation.names == ("rudder_trim",)
     assert loaded.augmentation.settle_steps > 0
-    assert loaded.augmentation.rudder_angle_freeze_rad < math.radians(25.0)
+    assert loaded.rudder_stop_rad == pytest.approx(math.radians(25.0))
     assert np.all(np.isfinite(loaded.augmentation.step_limit))
 
 
 def test_augmentation_without_the_anti_windup_keys_still_loads(designs):
     data = designs[0].augmentation.to_dict()
-    for key in ("rudder_angle_freeze_rad", "step_limit", "settle_steps"):
+    for key in ("step_limit", "settle_steps"):
         del data[key]
+    data["rudder_angle_freeze_rad"] = math.radians(20.0)  # a key earlier versions wrote: ignored
     old = Augmentation.from_dict(data)
     assert old.settle_steps == 0 and np.all(np.isinf(old.step_limit))
 
 
-def test_trim_estimate_freezes_at_the_rudder_stops_and_after_a_transient(designs):
-    design = designs[0]
+def settled(design):
+    """A controller past its settling after the start (the disturbance estimates free to move)."""
     controller = LqgController(design)
-    at_stop = controller.step(np.array([0.0, 0.0, math.radians(24.0)]))
-    assert at_stop.disturbances_frozen
-    assert controller.disturbance_estimates["rudder_trim"] == 0.0
-    for _ in range(design.augmentation.settle_steps - 1):
-        assert controller.step(np.array([0.0, 0.0, math.radians(2.0)])).disturbances_frozen
-    assert controller.disturbance_estimates["rudder_trim"] == 0.0
+    for _ in range(design.augmentation.settle_steps):
+        controller.step(np.zeros(3))
+    return controller
+
+
+def test_a_saturated_step_keeps_estimating_the_trim(designs):
+    design = designs[0]
+    controller = settled(design)
+    far = controller.step(np.array([5.0, 0.0, math.radians(2.0)]))
+    assert far.saturated and not far.disturbances_frozen
+    assert controller.disturbance_estimates["rudder_trim"] != 0.0
+    assert far.moved_rudder_rate_rad_s == far.rudder_rate_rad_s  # mid-travel: the command moves the rudder
+
+
+def test_at_the_stop_the_estimate_propagates_with_the_rate_that_moved_the_rudder(designs):
+    design = designs[0]
+    stop = design.rudder_stop_rad
+    controller = settled(design)
+    y = np.array([-5.0, 0.0, stop])  # far to starboard of the line with the rudder hard over to port
+    into_stop = controller.step(y)
+    assert into_stop.rudder_rate_rad_s > 0 and into_stop.moved_rudder_rate_rad_s == 0.0
+    prior = controller.x_hat.copy()
+    controller.command_sent(into_stop.rudder_rate_rad_s)  # the command sent propagates as the rate it moves
+    np.testing.assert_array_equal(controller.x_hat, prior)
+    just_short = settled(design).step(np.array([-5.0, 0.0, stop - math.radians(1.0)]))
+    assert just_short.moved_rudder_rate_rad_s == pytest.approx(math.radians(1.0) / design.model.dt_s)
+
+
+def test_trim_estimate_freezes_after_a_hold_and_a_reset(designs):
+    design = designs[0]
+    controller = settled(design)
     moving = [controller.step(np.array([0.0, 0.0, math.radians(2.0)])) for _ in range(5)]
     assert not moving[-1].disturbances_frozen
     trim = controller.disturbance_estimates["rudder_trim"]
     assert trim != 0.0
     assert abs(trim) <= 5 * design.augmentation.step_limit[0] + 1e-12
+    assert controller.step(np.array([0.0, 0.0, math.radians(2.0)]), hold=True).disturbances_frozen
+    for _ in range(design.augmentation.settle_steps):
+        assert controller.step(np.array([0.0, 0.0, math.radians(2.0)])).disturbances_frozen
+    assert controller.disturbance_estimates["rudder_trim"] == trim
+    assert not controller.step(np.array([0.0, 0.0, math.radians(2.0)])).disturbances_frozen
+    trim = controller.disturbance_estimates["rudder_trim"]
     controller.reset(keep=("rudder_trim",))  # a new line: the base estimates restart, the kept trim waits for them
     assert controller.step(np.array([0.0, 0.0, math.radians(2.0)])).disturbances_frozen
     assert controller.disturbance_estimates["rudder_trim"] == trim
@@ -189,7 +222,8 @@ def test_cross_current_of_0_1_mps_is_removed_to_within_2_cm(designs, seed):
 
 
 def test_trolling_offset_within_1_cm(designs):
-    offsets = [window_mean(run(designs[0], seed=seed), 60.0)[0] for seed in (1, 2)]
+    """Over 60-600 s: the mean of a 240 s window still carries about 0.01 m of the slow GPS error."""
+    offsets = [window_mean(run(designs[0], seed=seed, duration_s=600.0), 60.0)[0] for seed in (1, 2)]
     assert abs(float(np.mean(offsets))) <= 0.01, f"offsets {offsets}"
 
 

@@ -100,16 +100,17 @@ def test_command_sent_needs_a_step(model):
 
 
 @pytest.mark.parametrize("form", list(EstimatorForm))
-def test_disturbances_freeze_while_saturating_or_holding_and_stay_bounded(model, form):
+def test_disturbances_keep_estimating_while_saturating_freeze_while_holding_and_stay_bounded(model, form):
     design = _design(model, form=form, augmented=True, limit=0.01)
     n = model.n_states
     controller = LqgController(design)
     far = np.array([0.5, 0.0, 0.0])
     controller.step(far)
     before = controller.x_hat[n:].copy()
-    result = controller.step(far)  # far off: saturates
-    assert result.saturated and result.disturbances_frozen
-    np.testing.assert_array_equal(controller.x_hat[n:], before)
+    result = controller.step(far)  # far off: saturates; the estimate propagates with the command sent
+    assert result.saturated and not result.disturbances_frozen
+    assert result.moved_rudder_rate_rad_s == result.rudder_rate_rad_s == -0.01
+    assert np.any(controller.x_hat[n:] != before)
     held = LqgController(_design(model, form=form, augmented=True))
     held.step(np.array([0.001, 0.0, 0.002]), hold=True)
     np.testing.assert_array_equal(held.x_hat[n:], 0.0)

@@ -117,10 +117,8 @@ period goes from 0.15 to 0.1 m) but not tracking on the demo's: offline from 5 m
 STE std 0.160 m with 10 deg against 0.145 m without."""
 DEFAULT_DISTURBANCES = "rudder_trim"
 """The tool's default disturbance states: the rudder trim (`--disturbances none` for the paper's controller).
-It once failed on the demo's model (offline from 5 m: +0.074 m with it): during the approach the rudder sat at
-its angle stops and the trim estimate wound up to its clamp (anti-windup froze it only at the rate limit), then
-took up the base estimator's error after the transient. The estimates now also freeze at the stops, for
-settle_after_transient_s after any transient, and change at most 0.5 deg/s (core/control/disturbance.py)."""
+The estimator propagates with the rate that moved the rudder (up to its stops), and the trim estimate changes
+at most 0.5 deg/s (core/control/disturbance.py)."""
 DEFAULT_FORM = EstimatorForm.CURRENT
 """The estimator form of the tool's default design (chosen by the offline lockstep bench: bench/bench_control.py)."""
 

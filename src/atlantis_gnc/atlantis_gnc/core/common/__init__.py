@@ -6,7 +6,13 @@
 - :mod:`.contract`        the GNC period and the actuator's rudder-rate limit, shared by files and nodes
 """
 
-from .contract import ACTUATOR_RUDDER_RATE_LIMIT_RAD_S, GNC_PERIOD_S, GNC_PERIOD_TOLERANCE_S, is_gnc_period
+from .contract import (
+    ACTUATOR_RUDDER_RATE_LIMIT_RAD_S,
+    ACTUATOR_RUDDER_STOP_RAD,
+    GNC_PERIOD_S,
+    GNC_PERIOD_TOLERANCE_S,
+    is_gnc_period,
+)
 from .errors import (
     AtlantisGncError,
     BagCorruptError,
@@ -68,6 +74,7 @@ __all__ = [
     "write_versioned_yaml",
     "yaml_safe",
     "ACTUATOR_RUDDER_RATE_LIMIT_RAD_S",
+    "ACTUATOR_RUDDER_STOP_RAD",
     "GNC_PERIOD_S",
     "GNC_PERIOD_TOLERANCE_S",
     "is_gnc_period",

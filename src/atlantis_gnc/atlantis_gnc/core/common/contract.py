@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["GNC_PERIOD_S", "GNC_PERIOD_TOLERANCE_S", "ACTUATOR_RUDDER_RATE_LIMIT_RAD_S", "is_gnc_period"]
+__all__ = ["GNC_PERIOD_S", "GNC_PERIOD_TOLERANCE_S", "ACTUATOR_RUDDER_RATE_LIMIT_RAD_S", "ACTUATOR_RUDDER_STOP_RAD",
+           "is_gnc_period"]
 
 GNC_PERIOD_S = 0.2
 """Period of the GNC computer, s (the paper's 5 Hz): the sample time of every model and controller file."""
@@ -20,6 +21,9 @@ GNC_PERIOD_TOLERANCE_S = 1e-6
 ACTUATOR_RUDDER_RATE_LIMIT_RAD_S = 0.4364
 """Largest rudder rate the actuator accepts, rad/s: the range of signal rudder_rate_rad_s of message 512
 (RudderCommand) in src/atlantis_can_bridge/atlantis_can_bridge/data/atlantis.dbc ([-0.4364|0.4364]), 25 deg/s."""
+ACTUATOR_RUDDER_STOP_RAD = math.radians(25.0)
+"""The rudder's mechanical stops, rad (+-25 deg on the Atlantis and the simulated boat): a rate command that would
+drive the measured angle past a stop moves the rudder only up to it."""
 
 
 def is_gnc_period(dt_s: float, *, period_s: float = GNC_PERIOD_S) -> bool:

@@ -15,9 +15,10 @@ command: the LQG's (eq. 30-31), an open-loop turn between lines, or the hold
   new line or the end of a turn, the estimator is reset (a rudder-trim
   disturbance estimate is kept);
 - with disturbance states (core.control.disturbance), their estimates freeze while
-  the cross-track is clipped for an intercept and while the command
-  saturates (inside LqgController.step), and stay as they are through a
-  prediction: no wind-up through holds, turns or gaps.
+  the cross-track is clipped for an intercept, and stay as they are through a
+  prediction; the estimator propagates with the rate that moved the rudder
+  (inside LqgController.step): no wind-up through holds, turns, gaps or
+  saturated transients.
 
 Failsafes: a track error the loop cannot use
 gives the hold (rate 0, the estimator predicting) for up to

@@ -48,12 +48,13 @@ u = u_s - K (x_hat - x_s) = -K x_hat - K_d d_hat with
 K_d = -(N_u + K N_x). The trim needs no feed-forward (K_d = 0: the effective
 rudder is already a state); the drift needs a course offset.
 
-Anti-windup (what :mod:`.lqg` does with an augmentation). The estimates
-freeze while the command saturates or the loop holds, and while the measured
-rudder is within 5 deg of its angle stops (RUDDER_ANGLE_FREEZE_RAD: at a stop
-the model's rudder keeps integrating the rate command, the boat's does not,
-and that innovation is exactly what a trim looks like); they stay frozen for
-settle_after_transient_s after any such step, while the base estimates
+Anti-windup (what :mod:`.lqg` does with an augmentation). The estimator
+propagates with the rate that actually moved the rudder (the command sent, up
+to the stops from the measured angle), so a saturated transient or a rudder at
+its stop is no reason to stop estimating: the model's rudder does what the
+boat's does, and no phantom trim appears. The estimates freeze only while the
+loop holds (a clipped measurement, a command not sent) and for
+settle_after_transient_s after a hold or a reset, while the base estimates
 re-converge; each update is bounded (RUDDER_TRIM_RATE_LIMIT_RAD_S) and the
 estimates are clamped to their limits.
 """
@@ -85,19 +86,13 @@ __all__ = [
 
 CROSS_TRACK, AZIMUTH, RUDDER = 0, 1, 2
 """Output indices of the line-tracking model."""
-RUDDER_ANGLE_FREEZE_RAD = math.radians(20.0)
-"""|measured rudder angle| from which the disturbance estimates freeze, rad: 5 deg inside the rudder's angle
-stops (25 deg, the boat's and the simulator's). At a stop the rudder no longer integrates the rate command, the
-model does, and the rudder innovation that grows is exactly what a trim looks like (an offset on the measured
-angle): unfrozen, the trim estimate wound up to its clamp during a 5 m approach on the demo's model and the loop
-limit-cycled for 90 s (bench/bench_control.py)."""
 RUDDER_TRIM_RATE_LIMIT_RAD_S = math.radians(0.5)
 """Fastest change of the trim estimate, rad/s (3 deg in 6 s). A trim is a canted motor, a bent rudder, weather
 helm: it steps or creeps, it does not swing. After a transient at the rate limit, the base estimates are off and
 the first unfrozen innovations are large; without a bound on its rate the trim estimate jumped by 15 deg in 5 s
 there and took a minute to come back (bench/bench_control.py, the demo's model, 5 m start)."""
 SETTLE_AFTER_TRANSIENT_S = 30.0
-"""How long the estimates stay frozen after the last saturated (or held, or at-stop) step, s: the base estimates
+"""How long the estimates stay frozen after the last held step or a reset, s: the base estimates
 must first re-converge (the demo's model's slowest identified observer pole, 0.988, is a 17 s time constant);
 updated earlier, the trim took up their error and held a +0.08 m offset for minutes after a 5 m approach."""
 
@@ -122,11 +117,9 @@ class DisturbanceSpec:
         at the design speed (the scale against which the walks are weighed).
     design_speed_mps : speed at which the physical sizes are normalized.
     rudder_trim_limit_rad, cross_track_drift_limit_mps : bounds the estimates are clamped to (anti-windup).
-    rudder_angle_freeze_rad : |measured rudder angle| from which the estimates freeze (anti-windup at the
-        rudder's angle stops).
     rudder_trim_rate_limit_rad_s, cross_track_drift_rate_limit_mps_s : fastest change of each estimate
         (inf: unbounded).
-    settle_after_transient_s : the estimates stay frozen this long after a saturated, held or at-stop step.
+    settle_after_transient_s : the estimates stay frozen this long after a held step or a reset.
     """
 
     disturbances: tuple[Disturbance, ...] = (Disturbance.RUDDER_TRIM, Disturbance.CROSS_TRACK_DRIFT)
@@ -136,7 +129,6 @@ class DisturbanceSpec:
     design_speed_mps: float = 2.0
     rudder_trim_limit_rad: float = math.radians(15.0)
     cross_track_drift_limit_mps: float = 0.5
-    rudder_angle_freeze_rad: float = RUDDER_ANGLE_FREEZE_RAD
     rudder_trim_rate_limit_rad_s: float = RUDDER_TRIM_RATE_LIMIT_RAD_S
     cross_track_drift_rate_limit_mps_s: float = math.inf
     settle_after_transient_s: float = SETTLE_AFTER_TRANSIENT_S
@@ -152,7 +144,6 @@ class DisturbanceSpec:
             "cross_track_drift_walk_mps_per_sqrt_s": self.cross_track_drift_walk_mps_per_sqrt_s,
             "design_speed_mps": self.design_speed_mps, "rudder_trim_limit_rad": self.rudder_trim_limit_rad,
             "cross_track_drift_limit_mps": self.cross_track_drift_limit_mps,
-            "rudder_angle_freeze_rad": self.rudder_angle_freeze_rad,
         }
         for name, value in positive.items():
             if not (math.isfinite(value) and value > 0):
@@ -258,12 +249,11 @@ class Augmentation:
     the augmented observer gain (predictor convention, d+ = d - G_d e), k_d
     (m, n_d), limit (n_d,) in model units (|d_hat| <= limit), walk_std (n_d,)
     per sample and innovation_std (q,), both in model units (what the Kalman
-    design used; kept for provenance). rudder_angle_freeze_rad: the estimates
-    freeze while |measured rudder angle| >= it (:meth:`freezes`; files without
-    it read the default RUDDER_ANGLE_FREEZE_RAD). step_limit (n_d,): the
+    design used; kept for provenance). step_limit (n_d,): the
     largest change of each estimate per sample, model units (inf: none; files
     without it read inf). settle_steps: the estimates stay frozen this many
-    steps after a saturated, held or at-stop step (files without it read 0).
+    steps after a held step or a reset (files without it read 0). Files with a
+    rudder_angle_freeze_rad key (earlier versions) load; the key is ignored.
     """
 
     names: tuple[str, ...]
@@ -274,17 +264,12 @@ class Augmentation:
     limit: FloatArray
     walk_std: FloatArray
     innovation_std: FloatArray
-    rudder_angle_freeze_rad: float = RUDDER_ANGLE_FREEZE_RAD
     step_limit: FloatArray | None = None
     settle_steps: int = 0
 
     def __post_init__(self) -> None:
         if isinstance(self.settle_steps, bool) or not isinstance(self.settle_steps, int) or self.settle_steps < 0:
             raise ShapeError(f"settle_steps must be an integer >= 0; found {self.settle_steps!r}")
-        freeze = self.rudder_angle_freeze_rad
-        if isinstance(freeze, bool) or not isinstance(freeze, (int, float)) or not (math.isfinite(freeze) and freeze > 0):
-            raise ShapeError(f"rudder_angle_freeze_rad must be a finite positive angle, rad; found {freeze!r}")
-        object.__setattr__(self, "rudder_angle_freeze_rad", float(freeze))
         names = tuple(str(v) for v in self.names)
         for name in names:
             Disturbance(name)
@@ -316,10 +301,6 @@ class Augmentation:
         bounded: FloatArray = np.clip(d, -self.limit, self.limit)
         return bounded
 
-    def freezes(self, y: FloatArray) -> bool:
-        """Whether the measurement y (q,) puts the rudder at its angle stops (the estimates then freeze)."""
-        return bool(abs(float(y[RUDDER])) >= self.rudder_angle_freeze_rad)
-
     def check_against(self, model: StateSpaceModel) -> None:
         """Raise ShapeError unless the shapes fit `model`."""
         n, q, m = model.n_states, model.n_outputs, model.n_inputs
@@ -338,7 +319,7 @@ class Augmentation:
         return {
             "names": list(self.names), "b_d": self.b_d.tolist(), "c_d": self.c_d.tolist(), "g_d": self.g_d.tolist(),
             "k_d": self.k_d.tolist(), "limit": self.limit.tolist(), "walk_std": self.walk_std.tolist(),
-            "innovation_std": self.innovation_std.tolist(), "rudder_angle_freeze_rad": self.rudder_angle_freeze_rad,
+            "innovation_std": self.innovation_std.tolist(),
             "step_limit": np.asarray(self.step_limit).tolist(), "settle_steps": self.settle_steps,
         }
 
@@ -350,7 +331,7 @@ class Augmentation:
         missing = [k for k in keys if k not in data]
         if missing:
             raise ModelFileError(f"{source}: 'augmentation' is missing {', '.join(missing)}")
-        optional = {k: data[k] for k in ("rudder_angle_freeze_rad", "step_limit", "settle_steps") if k in data}
+        optional = {k: data[k] for k in ("step_limit", "settle_steps") if k in data}
         try:
             return cls(**{k: data[k] for k in keys}, **optional)
         except (ShapeError, NonFiniteError, ValueError, TypeError) as exc:
@@ -401,7 +382,7 @@ def augment(model: StateSpaceModel, k: FloatArray, spec: DisturbanceSpec) -> Aug
     k_d = disturbance_feedforward(model, np.asarray(k, dtype=float), b_d, c_d)
     return Augmentation(names=tuple(k.value for k in kinds), b_d=b_d, c_d=c_d, g_d=g_d, k_d=k_d,
                         limit=np.array(limit), walk_std=walk_std, innovation_std=innovation_std,
-                        rudder_angle_freeze_rad=spec.rudder_angle_freeze_rad, step_limit=np.array(step),
+                        step_limit=np.array(step),
                         settle_steps=round(spec.settle_after_transient_s / dt))
 
 

@@ -17,14 +17,20 @@ dynamics A_a + G_a C_a):
 
 With no augmentation A_a, B_a, C_a, G_a, K_a are the identified A, B, C, G and
 the LQR's K. With disturbance states (:mod:`.disturbance`) x_hat = [x; d] and
-K_a = [K, K_d]. Anti-windup: while the command saturates, or the caller says
-the loop holds (``step(y, hold=True)``), or the measured rudder sits at its
-angle stops, the disturbance estimates are not updated, and LqgController.step
-keeps them frozen for the augmentation's settle_steps after such a step; each
-update is bounded by its step_limit (conditional integration; the base states then take the identified
-G alone, M_0 = -A^-1 G in the current form, so the prior still obeys eq. 31);
-they are always clamped to the augmentation's limits, and predict() keeps
-them as they are.
+K_a = [K, K_d]. Anti-windup on the estimator side: the estimate propagates
+with the rudder rate that actually moved the rudder, the command sent (clipped
+to the rate limit, which the actuator shares) further clipped so that the
+measured angle plus one period of it stays within the stops (a command into a
+stop moves the rudder only up to it). The model then sees what the boat sees,
+so the disturbance estimates keep converging through a saturated transient.
+They are not updated only when the caller says the loop holds
+(``step(y, hold=True)``: a clipped measurement, a command that will not be
+sent), and LqgController.step keeps them so for the augmentation's
+settle_steps after a hold or a reset (the base states then take the
+identified G alone, M_0 = -A^-1 G in the current form, so the prior still
+obeys eq. 31); each update is bounded by its step_limit, the estimates are
+always clamped to the augmentation's limits, and predict() keeps them as they
+are.
 
 Per GNC step, by stamps (what a caller such as core.control.control_loop does)::
 
@@ -54,6 +60,7 @@ import numpy as np
 
 from ..common import (
     ACTUATOR_RUDDER_RATE_LIMIT_RAD_S,
+    ACTUATOR_RUDDER_STOP_RAD,
     GNC_PERIOD_S,
     AtlantisGncError,
     DesignError,
@@ -73,6 +80,7 @@ from ..common import (
     yaml_safe,
 )
 from ..model import StateSpaceModel
+from .disturbance import RUDDER as RUDDER_OUTPUT
 from .disturbance import Augmentation, DisturbanceSpec, augment
 from .lqr import BrysonWeights, design_lqr, is_stable
 
@@ -89,6 +97,7 @@ __all__ = [
     "LqgSequenceError",
     "lqg_step",
     "propagate",
+    "rudder_rate_moved",
     "TrackErrorValues",
     "measurement",
     "design_controller",
@@ -154,6 +163,10 @@ class LqgSequenceError(AtlantisGncError, RuntimeError):
 class ControllerDesign:
     """A model, its LQR gain K (m, n), the rudder-rate limit (rad/s), the estimator form and the disturbance states.
 
+    `rudder_stop_rad` is the rudder's stops (rad): the estimator propagates
+    with the rate that moves the measured angle no further than them
+    (:func:`rudder_rate_moved`).
+
     For LQG the model carries the observer gain G. For the kinematic LQR the
     model's outputs are its states (C = I) and no estimator runs (no form, no
     augmentation). `k` is the gain on the model's states; with an
@@ -169,6 +182,7 @@ class ControllerDesign:
     provenance: Mapping[str, Any] = field(default_factory=dict)
     form: EstimatorForm = EstimatorForm.PREDICTOR
     augmentation: Augmentation | None = None
+    rudder_stop_rad: float = ACTUATOR_RUDDER_STOP_RAD
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kind", ControllerKind(self.kind))
@@ -183,6 +197,10 @@ class ControllerDesign:
         if limit > ACTUATOR_RUDDER_RATE_LIMIT_RAD_S:
             raise DesignError(f"rudder_rate_limit_rad_s must be at most the actuator's {ACTUATOR_RUDDER_RATE_LIMIT_RAD_S} "
                               f"rad/s (the CAN database); found {limit!r}")
+        stop = self.rudder_stop_rad
+        if isinstance(stop, bool) or not isinstance(stop, (int, float)) or not (math.isfinite(stop) and 0 < stop < math.pi / 2):
+            raise DesignError(f"rudder_stop_rad must be an angle in (0, pi/2), rad; found {stop!r}")
+        object.__setattr__(self, "rudder_stop_rad", float(stop))
         if self.kind is ControllerKind.LQG:
             if self.model.g is None:
                 raise DesignError("an LQG design needs a model with an observer gain G")
@@ -323,7 +341,9 @@ class LqgStepResult:
     `raw_rudder_rate_rad_s` is the command before saturation; `x_hat_filtered`
     the estimate the command used (x_hat(k|k-1) in the predictor form,
     x_hat(k|k) in the current form); `disturbances_frozen` says whether the
-    disturbance estimates were held this step (saturation or hold).
+    disturbance estimates were held this step (a hold, or settling after one);
+    `moved_rudder_rate_rad_s` is the rate the estimate propagated with (the
+    command up to the stops, :func:`rudder_rate_moved`).
     """
 
     rudder_rate_rad_s: float
@@ -333,6 +353,19 @@ class LqgStepResult:
     raw_rudder_rate_rad_s: float = 0.0
     x_hat_filtered: FloatArray | None = None
     disturbances_frozen: bool = False
+    moved_rudder_rate_rad_s: float = 0.0
+
+
+def rudder_rate_moved(design: ControllerDesign, rudder_rate_rad_s: float, rudder_angle_rad: float) -> float:
+    """The rate (rad/s) that `rudder_rate_rad_s`, held one period from the measured `rudder_angle_rad`, moves
+    the rudder: the command, clipped so that the angle stays within +-design.rudder_stop_rad (a command into a
+    stop moves nothing; from beyond a stop, only a move back counts). A non-finite angle leaves the command."""
+    if not math.isfinite(rudder_angle_rad):
+        return rudder_rate_rad_s
+    dt, stop = design.model.dt_s, design.rudder_stop_rad
+    low = min(0.0, (-stop - rudder_angle_rad) / dt)
+    high = max(0.0, (stop - rudder_angle_rad) / dt)
+    return float(min(max(rudder_rate_rad_s, low), high))
 
 
 def _clamp(design: ControllerDesign, x: FloatArray, prior: FloatArray | None = None) -> FloatArray:
@@ -374,8 +407,9 @@ def lqg_step(design: ControllerDesign, x_hat: FloatArray, y: FloatArray, *, hold
     """One GNC step of the form the design says. x_hat = x_hat(k|k-1) (n_a,), y (q,) in the model's units.
 
     `hold` freezes the disturbance estimates for this step (the caller will
-    not send the command: a hold, a clipped measurement); saturation freezes
-    them too.
+    not send the command: a hold, a clipped measurement). The estimate
+    propagates with the rate that moves the rudder (:func:`rudder_rate_moved`
+    from the measured angle y[2], rad).
     """
     model = design.model
     y = as_vector("y", y, model.n_outputs)
@@ -394,11 +428,9 @@ def lqg_step(design: ControllerDesign, x_hat: FloatArray, y: FloatArray, *, hold
         loop = 1.0 - float((k_a @ m_gain @ model.d)[0, 0])
         raw = float(-(k_a @ (x_hat + m_gain @ (y - c_a @ x_hat)))[0]) / loop
     u = float(np.clip(raw, -limit, limit))
-    saturated = abs(raw) > limit
-    at_stop = design.augmentation is not None and design.augmentation.freezes(y)  # the rudder at its angle stops
-    freeze = bool(hold or saturated or at_stop)
-    x_next, x_used, innovation = propagate(design, x_hat, y, u, freeze=freeze)
-    return LqgStepResult(u, saturated, x_next, innovation, raw, x_used, freeze)
+    moved = rudder_rate_moved(design, u, float(y[RUDDER_OUTPUT]))
+    x_next, x_used, innovation = propagate(design, x_hat, y, moved, freeze=hold)
+    return LqgStepResult(u, abs(raw) > limit, x_next, innovation, raw, x_used, bool(hold), moved)
 
 
 class LqgController:
@@ -415,7 +447,7 @@ class LqgController:
         self.x_hat = np.zeros(design.n_estimates)
         self.last: LqgStepResult | None = None
         self._pending: tuple[FloatArray, FloatArray, bool] | None = None
-        self._calm_steps = self._settle_steps  # steps since the last saturated, held or at-stop step
+        self._calm_steps = self._settle_steps  # steps since the last hold or reset
 
     @property
     def _settle_steps(self) -> int:
@@ -452,13 +484,11 @@ class LqgController:
 
     def step(self, y: FloatArray, *, hold: bool = False) -> LqgStepResult:
         """One GNC step; the disturbance estimates also freeze for the augmentation's settle_steps after a
-        saturated, held or at-stop step (the base estimates re-converge first)."""
+        held step or a reset (the base estimates re-converge first)."""
         prior = self.x_hat
         settling = self._calm_steps < self._settle_steps
         result = lqg_step(self.design, prior, y, hold=hold or settling)
-        transient = result.saturated or hold or (self.design.augmentation is not None and self.design.augmentation.freezes(
-            as_vector("y", y, self.design.model.n_outputs)))
-        self._calm_steps = 0 if transient else self._calm_steps + 1
+        self._calm_steps = 0 if hold else self._calm_steps + 1
         self.x_hat = result.x_hat_next
         self.last = result
         self._pending = (prior, as_vector("y", y, self.design.model.n_outputs), result.disturbances_frozen)
@@ -483,7 +513,8 @@ class LqgController:
         if not math.isfinite(u):
             raise NonFiniteError(f"command_sent needs a finite command; found {u!r}")
         prior, y, frozen = self._pending
-        self.x_hat, _, _ = propagate(self.design, prior, y, u, freeze=frozen if hold is None else bool(hold or frozen))
+        moved = rudder_rate_moved(self.design, u, float(y[RUDDER_OUTPUT]))
+        self.x_hat, _, _ = propagate(self.design, prior, y, moved, freeze=frozen if hold is None else bool(hold or frozen))
 
     def predict(self, rudder_rate_rad_s: float) -> None:
         """Advance the estimate one GNC period without a measurement: x_hat+ = A_a x_hat + B_a u.
@@ -542,6 +573,7 @@ def save_controller(path: str | os.PathLike[str], design: ControllerDesign) -> P
             "form": design.form.value,
             "k": design.k.tolist(),
             "rudder_rate_limit_rad_s": design.rudder_rate_limit_rad_s,
+            "rudder_stop_rad": design.rudder_stop_rad,
             "weights": None if design.weights is None else {
                 "output_max": list(design.weights.output_max),
                 "input_max": list(design.weights.input_max),
@@ -616,7 +648,8 @@ def load_controller(path: str | os.PathLike[str], *, period_s: float | None = GN
     Checks: the size (before parsing), format and version, the model's checks
     (:func:`.statespace.load_model`: the sample time is the GNC period
     `period_s`, a finite positive speed floor), K's shape and finiteness, a
-    positive limit within the actuator's, the weights, the form, the
+    positive limit within the actuator's, the rudder's stops (files without
+    them read ACTUATOR_RUDDER_STOP_RAD), the weights, the form, the
     augmentation's shapes, and stable A - B K and estimator A_a + G_a C_a.
 
     Raises
@@ -651,6 +684,7 @@ def load_controller(path: str | os.PathLike[str], *, period_s: float | None = GN
         design = ControllerDesign(
             kind=kind, model=model, k=section["k"], rudder_rate_limit_rad_s=limit, weights=weights,
             form=form, augmentation=augmentation,
+            rudder_stop_rad=section.get("rudder_stop_rad", ACTUATOR_RUDDER_STOP_RAD),
         )
     except (DesignError, ShapeError, NonFiniteError, ValueError, TypeError) as exc:
         raise ModelFileError(f"{path}: invalid controller: {exc}") from exc
