@@ -14,12 +14,18 @@ node's logic: innovation gate, resets, failsafes), so `estimator_resets`
 counts its resets by the innovation gate.
 
     python3 scripts/atlantis.py bench envelope                     # the quick subset (3 conditions x 2 seeds x 300 s)
-    python3 scripts/atlantis.py bench envelope -- --full           # 9 conditions x 5 seeds
+    python3 scripts/atlantis.py bench envelope -- --full           # every condition x 5 seeds, and the lockstep subset
+    python3 scripts/atlantis.py bench envelope -- --lockstep --seeds 1   # the quick subset and the lockstep one
     python3 scripts/atlantis.py bench envelope -- --seeds 1 2 3 --conditions nominal-2 gusty-wing
 
 Writes out/bench/envelope.json (and out/bench/figures/envelope.png: TSE std per condition)::
 
-    {"conditions": {NAME: {"plant": {...}, "lqg": PER, "lqg_kalman": PER, "ilos": PER}}, "settings": {...}}
+    {"conditions": {NAME: {"plant": {...}, "lqg": PER, "lqg_kalman": PER, "ilos": PER}},
+     "lockstep": {NAME: {"lqg": PER, "ilos": PER}}, "settings": {...}}
+
+The lockstep subset (bench/envelope_lockstep.py: LOCKSTEP_CONDITIONS through
+the real node graph, the tool's default design and the ILOS node side by
+side) runs with --lockstep or --full.
 
 PER holds per-seed lists tse_std_m, tse_mean_m, ste_std_m, ste_mean_m,
 rate_limited_fraction, worst_tse_after_settling_m, estimator_resets and the
@@ -53,6 +59,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from cells import add_options, cells  # noqa: E402
+from envelope_lockstep import LOCKSTEP_CONDITIONS, lockstep_entries  # noqa: E402
 
 from atlantis_gnc.core.control import (  # noqa: E402
     ControlInput,
@@ -241,6 +248,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration-s", type=float, default=300.0)
     parser.add_argument("--output", type=Path, default=ROOT / "out" / "bench" / "envelope.json")
     parser.add_argument("--plot-only", action="store_true", help="only draw figures/envelope.png from --output")
+    parser.add_argument("--lockstep", action="store_true",
+                        help=f"also fly {', '.join(LOCKSTEP_CONDITIONS)} through the node graph in lockstep (with --full: always)")
     add_options(parser)
     args = parser.parse_args(argv)
     figure = args.output.parent / "figures" / "envelope.png"
@@ -265,11 +274,39 @@ def main(argv: list[str] | None = None) -> int:
             entry, lines = value
             print("\n".join(lines), flush=True)
             results["conditions"][name] = entry
+    if args.lockstep or args.full:
+        results["lockstep"] = lockstep(seeds, args.duration_s, args.output.parent / "envelope_lockstep",
+                                       processes=args.processes)
+        for name, entry in results["lockstep"].items():
+            for key, per in entry.items():
+                print(_line(f"{name} (lockstep)", key, per), flush=True)
     results["settings"]["wall_s"] = round(time.monotonic() - started, 1)
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(results, indent=1, default=float))
     print(f"wrote {args.output} and {plot(results, figure)}")
     return runner.exit_code()
+
+
+def lockstep(seeds: list[int], duration_s: float, out: Path, *, processes: int) -> dict[str, dict[str, Any]]:
+    """The lockstep subset: each condition's model identified offline, the tool's default design, flown in the
+    graph beside the ILOS node."""
+    config = load_design_config(PARAMS / "design" / "design.yaml")
+    conditions = [c for c in CONDITIONS if c.name in LOCKSTEP_CONDITIONS]
+    made = {c.name: designs(identified_model(c, seed=1000), config)["lqg"] for c in conditions}
+    return lockstep_entries(conditions, made, seeds=seeds, duration_s=duration_s, settle_s=SETTLE_S,
+                            start_off_m=START_OFF_M, out=out, params_dir=PARAMS, processes=max(1, processes),
+                            summarize=summarize)
+
+
+def _line(name: str, key: str, per: dict[str, Any]) -> str:
+    """One printed line of a contender's PER."""
+    if "refused" in per:
+        return f"{name:28s} {key:11s} {per['refused']}"
+    return (f"{name:28s} {key:11s} TSE std {np.mean(per['tse_std_m']):.3f} "
+            f"[{min(per['tse_std_m']):.3f}-{max(per['tse_std_m']):.3f}] m, TSE mean {np.mean(per['tse_mean_m']):+.3f} m, "
+            f"STE std {np.mean(per['ste_std_m']):.3f} m, rate-limited {np.mean(per['rate_limited_fraction']):.3f}, "
+            f"resets {int(sum(per['estimator_resets']))}, lost {per['lost']}/{per['runs']}"
+            + (f", frozen {np.mean(per['disturbances_frozen_fraction']):.3f}" if "disturbances_frozen_fraction" in per else ""))
 
 
 def condition_cell(item: tuple[str, list[int], float]) -> tuple[dict[str, Any], list[str]]:
@@ -295,7 +332,7 @@ def condition_cell(item: tuple[str, list[int], float]) -> tuple[dict[str, Any], 
     for key, design in contenders.items():
         if isinstance(design, str):
             entry[key] = {"refused": design, "runs": 0, "lost": 0}
-            lines.append(f"{condition.name:28s} {key:11s} {design}")
+            lines.append(_line(condition.name, key, entry[key]))
             continue
         scores = []
         for seed in seeds:
@@ -307,12 +344,8 @@ def condition_cell(item: tuple[str, list[int], float]) -> tuple[dict[str, Any], 
             law, loop = loop_law(design, frozen)
             scores.append(score(fly(condition, law, seed, duration_s, Normalization.EXACT), loop.counters.gate_resets,
                                 loop, frozen))
-        entry[key] = per = summarize(scores)
-        lines.append(f"{condition.name:28s} {key:11s} TSE std {np.mean(per['tse_std_m']):.3f} "
-                     f"[{min(per['tse_std_m']):.3f}-{max(per['tse_std_m']):.3f}] m, TSE mean {np.mean(per['tse_mean_m']):+.3f} m, "
-                     f"STE std {np.mean(per['ste_std_m']):.3f} m, rate-limited {np.mean(per['rate_limited_fraction']):.3f}, "
-                     f"resets {int(sum(per['estimator_resets']))}, lost {per['lost']}/{per['runs']}"
-                     + (f", frozen {np.mean(per['disturbances_frozen_fraction']):.3f}" if "disturbances_frozen_fraction" in per else ""))
+        entry[key] = summarize(scores)
+        lines.append(_line(condition.name, key, entry[key]))
     return entry, lines
 
 

@@ -67,9 +67,43 @@ def test_the_lqg_flies_the_nominal_condition_through_the_control_loop(bench):
     design = design_controller(model, cross_track_max=normalized_cross_track_max(0.3, 2.0, model.normalization),
                                rudder_rate_max_rad_s=math.radians(25.0), form=EstimatorForm.CURRENT,
                                disturbances=default_disturbances(2.0))
-    law, loop = bench.loop_law(design)
+    frozen: list[bool] = []
+    law, loop = bench.loop_law(design, frozen)
     condition = next(c for c in bench.CONDITIONS if c.name == "nominal-2")
     run = bench.fly(condition, law, 1, 90.0, Normalization.EXACT)
-    s = bench.score(run, loop.counters.gate_resets)
-    assert loop.counters.steps == run.time_s.size == 450
+    s = bench.score(run, loop.counters.gate_resets, loop, frozen)
+    assert loop.counters.steps == run.time_s.size == len(frozen) == 450
     assert s["worst_tse_after_settling_m"] < 1.5 and s["estimator_resets"] == 0
+    assert all(frozen[:150]) and s["disturbances_frozen_fraction"] == 0.0  # frozen only while settling after the start
+    assert s["rudder_trim_estimate_deg"] != 0.0
+
+
+def test_the_lockstep_subset_flies_envelope_conditions_as_plant_sim_parameters(bench):
+    import envelope_lockstep as lockstep
+
+    from atlantis_sim.core.plant import PlantParameters
+
+    conditions = {c.name: c for c in bench.CONDITIONS}
+    assert len(lockstep.LOCKSTEP_CONDITIONS) >= 3 and set(lockstep.LOCKSTEP_CONDITIONS) <= set(conditions)
+    for name in lockstep.LOCKSTEP_CONDITIONS:
+        sim = lockstep._sim_parameters(conditions[name], 7, 2.0)
+        assert sim["plant_variation_file"] == conditions[name].preset and sim["plant.seed"] == 7 and sim["lockstep"]
+        fields = {key.removeprefix("plant.") for key in sim if key.startswith("plant.")}
+        assert fields <= set(PlantParameters.__dataclass_fields__), fields
+
+
+def test_a_lockstep_run_is_scored_on_its_scored_samples(bench):
+    import envelope_lockstep as lockstep
+
+    from harness.closed_loop import ClosedLoopRun
+    from harness.run_monitor import RunSamples
+
+    samples = RunSamples(time_s=[60.0, 60.2, 60.4], cross_track_m=[0.1, 0.3, 0.2], true_time_s=[60.0, 60.2, 60.4],
+                         true_cross_track_m=[0.0, -2.5, 0.5], scored_command_saturated=[True, False, False, False],
+                         controller_status=[2, 0, 0, 2, 0])  # the line's reset, then one by the gate
+    run = ClosedLoopRun(score=None, samples=samples, exit_codes={}, wall_s=1.0, sim_s=61.0, steady_real_time_factor=5.0)
+    s = lockstep.lockstep_score(run)
+    assert s["worst_tse_after_settling_m"] == 2.5 and s["estimator_resets"] == 1
+    assert s["rate_limited_fraction"] == 0.25 and s["ste_mean_m"] == pytest.approx(0.2)
+    per = bench.summarize([s])
+    assert per["lost"] == 1 and per["runs"] == 1

@@ -7,7 +7,7 @@ uint8 kind
 
 uint8 STATUS_ACTIVE = 0
 uint8 STATUS_HOLD = 1           # invalid or stale input: safe command sent
-uint8 STATUS_RESET = 2          # estimator reset (new line)
+uint8 STATUS_RESET = 2          # estimator reset (new line, or the innovation gate: see estimator_resets)
 uint8 status
 string status_message
 
@@ -24,3 +24,6 @@ uint8 FAILSAFE_CENTRE_RUDDER = 3    # rudder driven to centre at a bounded rate
 uint8 FAILSAFE_MISSION_END = 4      # mission done: rudder centred, wing feathered
 uint8 failsafe                      # the failsafe acting on this step
 string failsafe_reason              # why ("" with FAILSAFE_NONE)
+bool disturbances_frozen            # the disturbance estimates were held this step (a hold, or settling after one)
+uint32 estimator_resets             # resets by the innovation gate since the node started (diagnostic events)
+uint32 gated_fixes                  # fixes the innovation gate rejected since the node started

@@ -38,7 +38,14 @@ import numpy as np
 from rclpy.node import Node
 
 from atlantis_gnc.core.common import DesignError, ModelFileError
-from atlantis_gnc.core.control import ControlDecision, ControlInput, ControlLoop, LoopSettings, load_controller
+from atlantis_gnc.core.control import (
+    ControlDecision,
+    ControlInput,
+    ControlLoop,
+    LoopSettings,
+    LoopStatus,
+    load_controller,
+)
 from atlantis_gnc.core.failsafe import Failsafe, WingMode
 from atlantis_gnc.core.navigation import Phase
 from atlantis_msgs.msg import ControllerState, RudderCommand, TrackError, WingCommand
@@ -223,6 +230,8 @@ class LqgControllerNode(Node):
             state.measurement, state.state_estimate, state.innovation = d.y.tolist(), d.x_hat.tolist(), d.innovation.tolist()
         state.rudder_rate_command_rad_s, state.saturated = float(d.rudder_rate_rad_s), bool(d.saturated)
         state.failsafe, state.failsafe_reason = int(d.failsafe), d.failsafe_reason
+        state.disturbances_frozen = d.disturbances_frozen
+        state.estimator_resets, state.gated_fixes = self.loop.counters.gate_resets, self.loop.counters.gated
         self.state_pub.publish(state)
         self.log_changes(d)
 
@@ -239,7 +248,10 @@ class LqgControllerNode(Node):
                 self.get_logger().warning(d.message)
             self.gate_burst += 1
         elif self.gate_burst:
-            self.get_logger().info(f"innovation gate: a burst of {self.gate_burst} gated steps ended ({d.message or 'accepted'})")
+            reset = d.status is LoopStatus.RESET  # a diagnostic event: counted in ControllerState.estimator_resets
+            (self.get_logger().warning if reset else self.get_logger().info)(
+                f"innovation gate: a burst of {self.gate_burst} gated steps ended ({d.message or 'accepted'})"
+                + (f"; {self.loop.counters.gate_resets} gate resets since start" if reset else ""))
             self.gate_burst = 0
 
     def on_shutdown(self) -> None:

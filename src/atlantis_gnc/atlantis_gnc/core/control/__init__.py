@@ -9,7 +9,7 @@
 - :mod:`.replay`          a recorded field log through a controller
 """
 
-from .control_loop import ControlDecision, ControlInput, ControlLoop, LoopSettings
+from .control_loop import ControlDecision, ControlInput, ControlLoop, LoopSettings, LoopStatus
 from .disturbance import Disturbance, DisturbanceSpec
 from .ilos import IlosController, IlosDecision, IlosInput, IlosLoop, IlosParameters, ilos_parameters_from_settings
 from .kinematic import discretize, kinematic_model, normalized_kinematic_model
@@ -45,6 +45,7 @@ __all__ = [
     "ControlInput",
     "ControlLoop",
     "LoopSettings",
+    "LoopStatus",
     "IlosController",
     "IlosDecision",
     "IlosInput",

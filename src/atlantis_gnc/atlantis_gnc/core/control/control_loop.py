@@ -139,6 +139,8 @@ class ControlDecision:
     failsafe: Failsafe = Failsafe.NONE
     failsafe_reason: str = ""
     gated: bool = False
+    disturbances_frozen: bool = False
+    """The disturbance estimates were held this step (LqgStepResult.disturbances_frozen; False without a step)."""
 
     @property
     def wing(self) -> WingMode:
@@ -464,7 +466,8 @@ class ControlLoop:
         self.last_sent_rad_s = result.rudder_rate_rad_s
         return ControlDecision(e.stamp_ns, result.rudder_rate_rad_s, CommandKind.CONTROL, status, message,
                                saturated=result.saturated, y=y, x_hat=result.x_hat_next, innovation=result.innovation,
-                               predicted_periods=predicted, failsafe=failsafe, failsafe_reason=failsafe_reason)
+                               predicted_periods=predicted, failsafe=failsafe, failsafe_reason=failsafe_reason,
+                               disturbances_frozen=result.disturbances_frozen)
 
     def _gate_check(self, e: ControlInput, y: FloatArray, clipped: bool) -> GateResult | None:
         """The innovation this measurement would have, against the gate (None: no estimator, or no gate)."""
@@ -493,7 +496,8 @@ class ControlLoop:
         message = f"{check.describe(self.gate)}: predicted ({self.gated_in_row} in a row, {self.counters.gated} in all)"
         return ControlDecision(e.stamp_ns, result.rudder_rate_rad_s, CommandKind.CONTROL, LoopStatus.ACTIVE, message,
                                saturated=result.saturated, y=y, x_hat=result.x_hat_next, innovation=trial.innovation,
-                               predicted_periods=predicted, failsafe=failsafe, failsafe_reason=failsafe_reason, gated=True)
+                               predicted_periods=predicted, failsafe=failsafe, failsafe_reason=failsafe_reason, gated=True,
+                               disturbances_frozen=result.disturbances_frozen)
 
     def _heading_hold(self, e: ControlInput, reason: str, predicted: int) -> ControlDecision:
         """The line's course on the heading sensor; the estimator is reset (no cross-track to run on)."""
