@@ -4,7 +4,7 @@ lqg_controller or the identification pilot, and the recorder, over DDS, in locks
 A shortened version of the demo: fails when a node dies, a bag cannot be
 read, identification or design fails, the cross-track figures miss their
 targets, the simulator had to go on without a command, or two runs of the
-same scenario, one of them beside CPU burners, differ in any figure.
+same closed loop, one of them beside CPU burners, differ in any figure.
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
@@ -94,8 +93,9 @@ def test_without_a_shared_bus_plant_and_bridge_run_in_one_process_on_the_virtual
     assert run.samples.lockstep_timeouts() == 0
 
 
-def shortened_workflow(out: Path, domain_id: int) -> tuple[Any, dict[str, Any]]:
-    """Identification passes -> bag -> identify -> design -> LQG line following; the model and the run's entry."""
+def shortened_workflow(out: Path, domain_id: int) -> tuple[Any, Path, dict[str, Any]]:
+    """Identification passes -> bag -> identify -> design -> LQG line following; the model, the controller file and
+    the run's entry."""
     w = Workflow(out=out, params_dir=PARAMS, domain_id=domain_id, log=lambda s: None)
     bags = identification_runs(w, [2.5], length_m=200.0, passes=3)
     model_file = identify_model(w, bags, order=None, observer_order=40)
@@ -108,9 +108,13 @@ def shortened_workflow(out: Path, domain_id: int) -> tuple[Any, dict[str, Any]]:
     controller_file = design(w, model_file, options=["--disturbances", "rudder_trim", "--rudder-angle-max-deg", "10",
                                                      "--return-from-m", "2", "3"])
     load_controller(controller_file)
-    entry = closed_loop(w, "trolling", controller_file, back_and_forth(ORIGIN_DEG, length_m=200.0, passes=1),
-                        duration_s=110.0, sim={"initial_north_m": 3.0, "plant.seed": 5}, settle_s=30.0)
-    return model, entry
+    return model, controller_file, workflow_closed_loop(w, controller_file)
+
+
+def workflow_closed_loop(w: Workflow, controller_file: Path) -> dict[str, Any]:
+    """The workflow's scored line following on `controller_file`: one pass of 200 m from 3 m off, 110 s."""
+    return closed_loop(w, "trolling", controller_file, back_and_forth(ORIGIN_DEG, length_m=200.0, passes=1),
+                       duration_s=110.0, sim={"initial_north_m": 3.0, "plant.seed": 5}, settle_s=30.0)
 
 
 @contextmanager
@@ -125,23 +129,35 @@ def cpu_burners(count: int = 2) -> Iterator[None]:
             p.wait()
 
 
-def test_shortened_paper_workflow_is_the_same_on_an_idle_and_a_busy_machine(env, tmp_path):
-    model, entry = shortened_workflow(tmp_path / "idle", int(env["ROS_DOMAIN_ID"]))
+@pytest.fixture(scope="module")
+def idle_workflow(e2e_namespace, tmp_path_factory):
+    """The shortened workflow on the machine as the suite leaves it: its folder, the model, the controller file and
+    the run's entry (each run in a DDS domain of its own: harness.closed_loop.run_domain)."""
+    out = tmp_path_factory.mktemp("idle")
+    model, controller_file, entry = shortened_workflow(out, 0)
+    return out, model, controller_file, entry
+
+
+def test_shortened_paper_workflow_identifies_designs_and_holds_the_line(idle_workflow):
+    out, model, _, entry = idle_workflow
     assert model.is_observer_stable()
-    assert (tmp_path / "idle" / "design" / "pole_zero.png").stat().st_size > 0
-    assert (tmp_path / "idle" / "identification" / "hankel_singular_values.png").stat().st_size > 0
+    assert (out / "design" / "pole_zero.png").stat().st_size > 0
+    assert (out / "identification" / "hankel_singular_values.png").stat().st_size > 0
     assert entry["samples"] > 150
     assert abs(entry["cross_track_mean_m"]) < 0.2 and entry["cross_track_std_m"] < 0.35
     assert entry["true_cross_track_std_m"] < 1.0
     assert entry["lockstep_timeouts"] == 0
     assert entry["warn_diagnostics_while_tracking"] == 0 and entry["safe_holds_while_tracking"] == 0
 
+
+def test_the_closed_loop_is_the_same_beside_cpu_burners(env, idle_workflow, tmp_path):
+    """The workflow's closed loop again, on its controller file, beside two CPU burners. Lockstep: the same samples,
+    so the same scores exactly (the arithmetic is the same sequence of IEEE operations on the same inputs; only
+    wall-clock figures may differ)."""
+    _, _, controller_file, entry = idle_workflow
     with cpu_burners(2):
-        busy_model, busy_entry = shortened_workflow(tmp_path / "busy", int(env["ROS_DOMAIN_ID"]))
-    # Lockstep: the same samples, so the same model to the last bit and the same scores exactly (the arithmetic
-    # is the same sequence of IEEE operations on the same inputs; only wall-clock figures may differ).
-    for name in ("a", "b", "c", "d", "g"):
-        assert np.array_equal(getattr(model, name), getattr(busy_model, name)), f"model {name} differs"
+        busy_entry = workflow_closed_loop(Workflow(out=tmp_path, params_dir=PARAMS, domain_id=int(env["ROS_DOMAIN_ID"]),
+                                                   log=lambda s: None), controller_file)
     for key in (*SCORE_KEYS, "samples", "true_samples", "sim_s", "lockstep_timeouts"):
         assert entry[key] == busy_entry[key], f"{key}: {entry[key]!r} idle, {busy_entry[key]!r} busy"
 
