@@ -282,12 +282,13 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser("check", help="ruff, mypy and the unit and node tests, no node processes (options go to pytest)")
     sub.add_parser("bench", help="run the benchmarks; they print figures")
     sub.add_parser("boat", help="start the onboard graph on a real CAN interface (options go to scripts/boat.py)")
+    sub.add_parser("sim", help="start a simulated boat by hand, in its namespace (options go to scripts/sim_boat.py)")
     sub.add_parser("sweep", help="run an experiment file's runs (options go to harness/sweep; docs/sweep.md)")
     sub.add_parser("run", help="run a command in the workspace environment (no namespace)")
     sub.add_parser("netns", help="run a command in the workspace environment inside the private network namespace")
     sub.add_parser("shell", help="print the lines that set up this environment in a shell")
     args, extra = parser.parse_known_args(argv)
-    if extra and args.command not in ("demo", "test", "check", "bench", "boat", "sweep", "run", "netns"):
+    if extra and args.command not in ("demo", "test", "check", "bench", "boat", "sim", "sweep", "run", "netns"):
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     extra = extra[1:] if extra[:1] == ["--"] else extra
 
@@ -309,6 +310,9 @@ def main(argv: list[str] | None = None) -> int:
                                 private_net=True, argv=argv)
     if args.command == "boat":
         return run_in_workspace([str(venv_python()), str(ROOT / "scripts" / "boat.py"), *extra],
+                                private_net=False, argv=argv)
+    if args.command == "sim":  # the virtual bus keeps CAN in one process: DDS on loopback, seen by ros2 on this host
+        return run_in_workspace([str(venv_python()), str(ROOT / "scripts" / "sim_boat.py"), *extra],
                                 private_net=False, argv=argv)
     if args.command == "sweep":
         # On a cluster (--address) the driver stays on this host's network; otherwise a local Ray instance and the
