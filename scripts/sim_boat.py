@@ -18,7 +18,9 @@ virtual one by default, with the simulator and the bridge in one process
 on it sees the boat; `--bus udp_multicast` runs them as two processes, only
 inside the private network namespace (`scripts/atlantis.py netns -- ...`).
 The simulator runs in lockstep (each GNC step waits for its command) unless
-`--speed-factor` sets a free-running pace.
+`--speed-factor` sets a free-running pace. With `--record` it starts once the
+recorder says every topic it records is matched, so the bag holds every
+sample from the first step on.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ sys.path.insert(0, str(ROOT))
 from atlantis_ros.errors import NamespaceError  # noqa: E402
 from atlantis_ros.graph import NEVER, GraphError, NodeSpec, RestartPolicy, node_graph  # noqa: E402
 from atlantis_ros.names import BOAT_NAMESPACE, boat_sim_remaps, namespace_of  # noqa: E402
-from harness.closed_loop import UDP_MULTICAST_GROUP  # noqa: E402
+from harness.closed_loop import RECORDER_WIRED, UDP_MULTICAST_GROUP  # noqa: E402
 
 PARAMS = ROOT / "params"
 SIM_OVERLAY = PARAMS / "sim.yaml"
@@ -57,7 +59,8 @@ def node_specs(args: argparse.Namespace, namespace: str, bag: Path | None) -> li
     bus = {"interface": args.bus, "channel": VIRTUAL_CHANNEL if one_process else UDP_MULTICAST_GROUP}
     specs: list[tuple[NodeSpec, RestartPolicy | None]] = []
     if bag is not None:
-        specs.append((NodeSpec("atlantis_gnc", "recorder", [PARAMS / "recorder.yaml", SIM_OVERLAY], {"output": str(bag)}),
+        specs.append((NodeSpec("atlantis_gnc", "recorder", [PARAMS / "recorder.yaml", SIM_OVERLAY],
+                               {"output": str(bag), "announce_wired": RECORDER_WIRED}),
                       RestartPolicy(max_restarts=0, required=False)))
     if not one_process:
         specs.append((NodeSpec("atlantis_can_bridge", "can_bridge", [PARAMS / "can_bridge.yaml", SIM_OVERLAY], bus), None))
@@ -75,6 +78,7 @@ def node_specs(args: argparse.Namespace, namespace: str, bag: Path | None) -> li
     plant = {**bus, "start_after_clock_subscribers": listeners, "start_after_subscribers": list(CHAIN),
              **({"lockstep": False, "speed_factor": args.speed_factor} if args.speed_factor else {"lockstep": True}),
              **({"plant_variation_file": args.plant} if args.plant else {}),
+             **({"start_after_publishers": [f"{RECORDER_WIRED}=1"]} if bag is not None else {}),
              **({"origin_latitude_deg": lines[0], "origin_longitude_deg": lines[1]} if len(lines) >= 4 else {})}
     if one_process:
         specs.append((NodeSpec("atlantis_sim", "sim_with_bridge",

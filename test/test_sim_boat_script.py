@@ -3,7 +3,8 @@
 Two boats, /atlantis and /boat2, each started by the script as a user would
 (the ILOS baseline steering, the virtual bus), run side by side on one DDS
 domain: each has its own clock (/clock and /boat2/clock), both reach their
-lines, and the script stops its graph cleanly on Ctrl-C.
+lines, and the script stops its graph cleanly on Ctrl-C. A pass it records
+holds every sample from the simulation's first step.
 """
 
 from __future__ import annotations
@@ -17,8 +18,10 @@ import sys
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 
+from atlantis_gnc.core.recording.bags import atlantis_typestore
 from atlantis_msgs.msg import TrackError
 from atlantis_ros.names import boat_sim_remaps
 from atlantis_ros.qos import GNC_OUTPUT_QOS
@@ -117,3 +120,39 @@ def test_every_process_of_a_second_boat_is_in_its_namespace_with_the_remaps(bus)
     assert specs[-1].parameters["plant_variation_file"] == "rtk" and specs[-1].parameters["lockstep"] is True
     default = [spec for spec, _ in script.node_specs(args, "/atlantis", None)]
     assert all(list(s.remaps) == [] for s in default)
+
+
+def test_a_pass_recorded_by_the_script_holds_every_sample_from_the_first_step(e2e_env, ros_context, tmp_path):
+    """The simulator waits for the recorder's subscriptions: each topic's first message is the first step's (sim
+    time 0, the simulation's start), and no stamp repeats or goes back."""
+    bag = tmp_path / "pass"
+    tracking: list[float] = []
+    node = Node("sim_boat_bag_probe", context=ros_context)
+    node.create_subscription(TrackError, "/atlantis/track_error",
+                             lambda m: tracking.append(stamp_to_ns(m.header.stamp) / 1e9), GNC_OUTPUT_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "sim_boat.py"), "--pilot", "--line", *LINE,
+                             "--record", str(bag), "--logs", str(tmp_path / "logs")],
+                            env=e2e_env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        spin_until(executor, lambda: bool(tracking) and max(tracking) >= 5.0, timeout_s=180.0,
+                   what=lambda: f"track errors to 5 s (last {tracking[-1:]})")
+    finally:
+        code, out = _stop(proc)
+        executor.shutdown()
+        node.destroy_node()
+    assert code == 0, out
+    store = atlantis_typestore()
+    stamps: dict[str, list[int]] = {}
+    with Reader(bag) as reader:
+        for connection, _, raw in reader.messages():
+            msg = store.deserialize_cdr(raw, connection.msgtype)
+            stamps.setdefault(connection.topic, []).append(stamp_to_ns(msg.header.stamp))
+    expected = {f"/atlantis/{t}" for t in ("track_error", "rudder/command", "gps/fix", "gps/velocity", "heading",
+                                           "rudder/angle", "water_speed")}
+    assert expected <= set(stamps), sorted(stamps)
+    for topic in expected:
+        values = stamps[topic]
+        assert values[0] == 0, f"{topic} starts at {values[0] / 1e9:g} s: the first samples were not recorded"
+        assert all(b > a for a, b in zip(values, values[1:], strict=False)), f"{topic}: a stamp repeats or goes back"
