@@ -27,9 +27,7 @@ services there (default /atlantis), for a second boat on the same DDS domain.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import time
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -38,7 +36,6 @@ from atlantis_ros.graph import GraphError, NodeSpec, RestartPolicy, node_graph
 from atlantis_ros.names import BOAT_NAMESPACE, namespace_of
 
 ROOT = Path(__file__).resolve().parent.parent
-_SUPERVISE_PERIOD_S = 0.05  # s: a death is seen within this, well inside the bridge's 0.4 s failsafe budget
 PARAMS = ROOT / "params"
 
 
@@ -74,11 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--namespace: {exc}")
 
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    stop = {"now": False}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.update(now=True))
     lines = [v for line in (args.line or []) for v in line] or [0.0]
-    started = time.monotonic()
     try:
         with node_graph(args.logs / stamp, policy=policy) as graph:
             if not args.no_record:
@@ -100,9 +93,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[boat] {', '.join(graph.processes)} running on {args.interface}:{args.channel}; "
                   f"logs in {args.logs / stamp}; Ctrl-C stops", flush=True)
             print(f"[boat] pids: {({label: p.pid for label, p in graph.processes.items()})}", flush=True)
-            while not stop["now"] and not (args.duration_s and time.monotonic() - started > args.duration_s):
-                graph.supervise()
-                time.sleep(_SUPERVISE_PERIOD_S)
+            graph.supervise_until_stopped(duration_s=args.duration_s)
         codes = graph.stop()
     except GraphError as exc:
         print(f"[boat] {exc}", file=sys.stderr, flush=True)

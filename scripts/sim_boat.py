@@ -26,9 +26,7 @@ sample from the first step on.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import time
 from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
@@ -43,8 +41,6 @@ from harness.closed_loop import RECORDER_WIRED, UDP_MULTICAST_GROUP  # noqa: E40
 
 PARAMS = ROOT / "params"
 SIM_OVERLAY = PARAMS / "sim.yaml"
-SUPERVISE_PERIOD_S = 0.05
-"""How often the graph's processes are checked, s."""
 CHAIN = ("gps/fix=1", "track_error=1", "rudder/command=1")
 """The simulator starts once the GNC chain listens: guidance to the fixes, the controller to the track errors and the
 bridge to the commands (plant_sim's start_after_subscribers)."""
@@ -121,10 +117,6 @@ def main(argv: list[str] | None = None) -> int:
                      "namespace (python3 scripts/atlantis.py netns -- python3 scripts/sim_boat.py ...), or use the "
                      "virtual bus")
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    stop = {"now": False}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.update(now=True))
-    started = time.monotonic()
     logs = args.logs / stamp
     try:
         with node_graph(logs, policy=RestartPolicy(max_restarts=0)) as graph:
@@ -134,9 +126,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[sim] {', '.join(graph.processes)} in {namespace}"
                   + (f" (remapped: {', '.join(remaps)})" if remaps else "")
                   + f"; logs in {logs}; Ctrl-C stops", flush=True)
-            while not stop["now"] and not (args.duration_s and time.monotonic() - started > args.duration_s):
-                graph.supervise()
-                time.sleep(SUPERVISE_PERIOD_S)
+            graph.supervise_until_stopped(duration_s=args.duration_s)
         codes = graph.stop()
     except GraphError as exc:
         print(f"[sim] {exc}", file=sys.stderr, flush=True)

@@ -33,6 +33,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -50,6 +51,10 @@ __all__ = ["NodeSpec", "NodeGraph", "node_graph", "executable_path", "GraphError
 STOP_WAIT_S = 10.0
 """How long the nodes get after SIGINT to send their safe commands and tear down their DDS participants, s (a
 second or two on a busy 2-core machine; more only when starved)."""
+SUPERVISE_PERIOD_S = 0.05
+"""How often :meth:`NodeGraph.supervise_until_stopped` checks the processes, s: a death is seen within this, well
+inside the bridge's 0.4 s failsafe budget."""
+
 
 class GraphError(RuntimeError):
     """A node could not be found or started, or died."""
@@ -205,6 +210,20 @@ class NodeGraph:
                     now, label, EventKind.RESTARTED, None, tracker.restarts_total,
                     f"{label} restarted (restart {tracker.restarts_total}, pid {new.pid})")))
         return happened
+
+    def supervise_until_stopped(self, *, duration_s: float = 0.0, period_s: float = SUPERVISE_PERIOD_S) -> None:
+        """Supervise every `period_s` until SIGINT or SIGTERM (the handlers are this call's; the previous ones are
+        restored) or, with `duration_s` > 0, that much wall time; GraphError as :meth:`supervise` raises it."""
+        stop = threading.Event()
+        previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+        started = time.monotonic()
+        try:
+            while not stop.is_set() and not (duration_s > 0 and time.monotonic() - started > duration_s):
+                self.supervise()
+                stop.wait(period_s)
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
     def _record(self, event: GraphEvent) -> GraphEvent:
         self.events.append(event)
