@@ -13,8 +13,10 @@
 
 from __future__ import annotations
 
+import json
 import math
 import subprocess
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -56,8 +58,8 @@ from harness.run_monitor import RunSamples
 from harness.sweep.simjobs import SimJob, run_jobs
 
 __all__ = ["Workflow", "Scenario", "identification_runs", "identify_model", "design", "closed_loop", "closed_loops",
-           "activity", "speed_comparison", "ilos_parameters", "demo_scenarios", "assess_targets", "RUN_TOPICS",
-           "SCORE_KEYS"]
+           "activity", "speed_comparison", "ilos_parameters", "demo_scenarios", "assess_targets", "envelope_table",
+           "ENVELOPE_CONDITIONS", "RUN_TOPICS", "SCORE_KEYS"]
 
 ORIGIN_DEG = (36.8, -121.8)
 RUN_TOPICS = ["track_error", "rudder/command", "gps/fix", "gps/velocity", "controller/state"]
@@ -456,3 +458,47 @@ def assess_targets(lqg: Mapping[str, Mapping[str, Any]], ilos: Mapping[str, Mapp
         check(f"no limit cycle from {min(comparison['speeds_mps']):g} to {max(comparison['speeds_mps']):g} m/s: "
               "worst offline STE std <= 0.5 m", max(rows[0]), 0.5)
     return out
+
+
+ENVELOPE_CONDITIONS = ("slow-1.5-stall-misaligned", "gusty-wing", "misaligned-current-0.1", "noisy-gps-0.3")
+"""The demo's envelope table: bench/bench_envelope.py's conditions (each identified on its own boat) flown offline."""
+ENVELOPE_CONTENDERS = (("lqg", "LQG, OKID's G (the paper's observer)"), ("lqg_kalman", "LQG, designed Kalman observer"),
+                       ("lqg_gps", "LQG, Kalman with the GPS-error state"), ("ilos", "ILOS"))
+"""Rows of the table, in order: the bench's contender keys and their labels (a key the bench did not fly is left out)."""
+
+
+def envelope_table(w: Workflow, *, conditions: Sequence[str] = ENVELOPE_CONDITIONS, seed: int = 1,
+                   duration_s: float = 300.0) -> tuple[dict[str, Any], list[str]]:
+    """The envelope Monte-Carlo on a few conditions and one seed (bench/bench_envelope.py, offline, `w.processes`
+    at a time): its results (envelope.json's) and the table's lines."""
+    output = w.out / "envelope" / "envelope.json"
+    bench = Path(__file__).resolve().parent.parent / "bench" / "bench_envelope.py"
+    cmd = [sys.executable, str(bench), "--conditions", *conditions, "--seeds", str(seed), "--duration-s", f"{duration_s:g}",
+           "--processes", str(max(1, w.processes)), "--output", str(output)]
+    w.say(f"envelope: {len(conditions)} conditions of params/plants, seed {seed}, {duration_s:g} s each, offline "
+          f"(bench/bench_envelope.py)")
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TOOL_TIMEOUT_S)
+    except subprocess.TimeoutExpired as exc:
+        raise GraphError(f"bench_envelope did not finish within {TOOL_TIMEOUT_S:g} s (killed): {' '.join(cmd)}") from exc
+    if proc.returncode != 0:
+        raise GraphError(f"bench_envelope failed (exit {proc.returncode}):\n{proc.stderr.strip()}")
+    results: dict[str, Any] = json.loads(output.read_text())
+    flown = [(key, label) for key, label in ENVELOPE_CONTENDERS if any(key in c for c in results["conditions"].values())]
+    lines = [f"envelope (offline, seed {seed}, {duration_s:g} s, from 2 m off; TSE std / STE std / |TSE mean| in m, "
+             f"commands at the rate limit):",
+             f"{'condition':<27} " + " ".join(f"{key:>22}" for key, _ in flown)]
+    for name, entry in results["conditions"].items():
+        cells = []
+        for key, _ in flown:
+            per = entry.get(key, {})
+            if "tse_std_m" not in per or not per["tse_std_m"]:
+                cells.append(f"{'refused':>22}")
+                continue
+            lost = " LOST" if per.get("lost") else ""
+            cells.append(f"{per['tse_std_m'][0]:.3f}/{per['ste_std_m'][0]:.3f}/{abs(per['tse_mean_m'][0]):.3f} "
+                         f"{100 * per['rate_limited_fraction'][0]:3.0f}%{lost}".rjust(22))
+        lines.append(f"{name:<27} " + " ".join(cells))
+    lines.append("(" + "; ".join(f"{key}: {label}" for key, label in flown) + ")")
+    return results, lines
+

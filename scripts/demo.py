@@ -47,6 +47,7 @@ from harness.workflow import (
     closed_loops,
     demo_scenarios,
     design,
+    envelope_table,
     identification_runs,
     identify_model,
     ilos_parameters,
@@ -132,6 +133,7 @@ def main(argv: list[str] | None = None) -> int:
                                   ilos=ilos_parameters(w.params_dir),
                                   kinematic_cross_track_max_m=args.kinematic_cross_track_max_m)
     targets = assess_targets(runs, ilos, comparison)
+    envelope, envelope_lines = envelope_table(w)
 
     summary = {
         "model_order": model.n_states,
@@ -148,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         "ilos": ilos,
         "targets": targets,
         "speed_comparison": comparison,
+        "envelope": envelope,
         "paper": PAPER,
         "total_wall_s": time.monotonic() - started,
     }
@@ -186,6 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     for label, values in comparison["cross_track_std_m"].items():
         text.append(f"{label}: STE std by speed " + ", ".join(
             f"{v:g} m/s {'unstable' if s == float('inf') else f'{s:.3f} m'}" for v, s in zip(comparison["speeds_mps"], values, strict=True)))
+    text.extend(envelope_lines)
     text.append(f"figures in {out / 'figures'}")
     # summary.txt holds only what the runs computed: in lockstep it is the same on a busy machine as on an
     # idle one. How long it took goes beside it.
