@@ -15,13 +15,19 @@ node's logic: innovation gate, resets, failsafes), so `estimator_resets`
 counts its resets by the innovation gate.
 
     python3 scripts/atlantis.py bench envelope                     # the quick subset (3 conditions x 2 seeds x 300 s)
-    python3 scripts/atlantis.py bench envelope -- --full           # 9 conditions x 5 seeds
+    python3 scripts/atlantis.py bench envelope -- --full           # every condition x 5 seeds, and the lockstep subset
+    python3 scripts/atlantis.py bench envelope -- --lockstep --seeds 1   # the quick subset and the lockstep one
     python3 scripts/atlantis.py bench envelope -- --seeds 1 2 3 --conditions nominal-2 gusty-wing
 
 Writes out/bench/envelope.json (and out/bench/figures/envelope.png: TSE std per condition)::
 
-    {"conditions": {NAME: {"plant": {...}, "lqg": PER, "lqg_kalman": PER, "lqg_gps": PER, "ilos": PER}},
-     "settings": {...}}
+    {"conditions": {NAME: {"plant": {...}, "lqg": PER, "lqg_kalman": PER, "lqg_gps": PER,
+                           "ilos": PER}},
+     "lockstep": {NAME: {"lqg": PER, "ilos": PER}}, "settings": {...}}
+
+The lockstep subset (bench/envelope_lockstep.py: LOCKSTEP_CONDITIONS through
+the real node graph, the tool's default design and the ILOS node side by
+side) runs with --lockstep or --full.
 
 PER holds per-seed lists tse_std_m, tse_mean_m, tse_rms_m, ste_std_m, ste_mean_m,
 rate_limited_fraction, worst_tse_after_settling_m, estimator_resets and the
@@ -58,6 +64,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from cells import add_options, cells  # noqa: E402
+from envelope_lockstep import LOCKSTEP_CONDITIONS, lockstep_entries  # noqa: E402
 
 from atlantis_gnc.core.control import (  # noqa: E402
     ControlInput,
@@ -120,6 +127,7 @@ CONDITIONS = (
     Condition("cross-current", "cross-current", {}),
     Condition("latency-60", "latency-60", {}),
     Condition("rtk-trolling-2", "rtk", {"cruise_speed_mps": 2.0}),
+    Condition("misaligned-current-0.1", "stall-misaligned", {"cruise_speed_mps": 2.0, "current_north_mps": 0.1}),
     Condition("long-correlation", "long-correlation", {"cruise_speed_mps": 2.0}),
     Condition("tuning-mid", "tuning-mid", {"cruise_speed_mps": 2.0}),
 )
@@ -188,8 +196,9 @@ def designs(model: StateSpaceModel, config: DesignConfig, chosen: tuple[str, ...
     return out
 
 
-def loop_law(design: ControllerDesign) -> tuple[Law, ControlLoop]:
-    """The lqg_controller node's logic on the offline loop's track errors (stamps from the GNC period)."""
+def loop_law(design: ControllerDesign, frozen: list[bool] | None = None) -> tuple[Law, ControlLoop]:
+    """The lqg_controller node's logic on the offline loop's track errors (stamps from the GNC period); each
+    step's `disturbances_frozen` is appended to `frozen`."""
     loop = ControlLoop(design)
     clock = itertools.count()
 
@@ -201,12 +210,18 @@ def loop_law(design: ControllerDesign) -> tuple[Law, ControlLoop]:
                          azimuth_error_normalized=e.azimuth_error_normalized, speed_mps=e.speed_mps,
                          normalization_speed_mps=e.normalization_speed_mps)
         d = loop.step(c, stamp)
+        if frozen is not None:
+            last = loop.controller.last
+            frozen.append(bool(last is not None and last.disturbances_frozen))
         return 0.0 if d is None else d.rudder_rate_rad_s
 
     return law, loop
 
 
-def score(run: OfflineRun, resets: int) -> dict[str, float | int]:
+def score(run: OfflineRun, resets: int, loop: ControlLoop | None = None,
+          frozen: list[bool] | None = None) -> dict[str, float | int | None]:
+    """One run's figures after settling; with the LQG's loop, also the fraction of those steps whose disturbance
+    estimates were frozen and the final rudder-trim estimate (deg; None without a trim state)."""
     keep = run.time_s >= SETTLE_S
     tse, ste = run.true_cross_track_m[keep], run.cross_track_m[keep]
     finite = bool(np.all(np.isfinite(tse)))
@@ -215,10 +230,19 @@ def score(run: OfflineRun, resets: int) -> dict[str, float | int]:
             "ste_std_m": float(ste.std()), "ste_mean_m": float(ste.mean()),
             "rate_limited_fraction": float(np.mean(np.abs(run.command_rad_s[keep]) >= RATE_LIMIT * 0.999)),
             "worst_tse_after_settling_m": float(np.max(np.abs(tse))) if finite else math.inf,
-            "estimator_resets": int(resets)}
+            "estimator_resets": int(resets), **_estimator_figures(run, loop, frozen)}
 
 
-def summarize(scores: list[dict[str, float | int]]) -> dict[str, Any]:
+def _estimator_figures(run: OfflineRun, loop: ControlLoop | None, frozen: list[bool] | None) -> dict[str, float | None]:
+    if loop is None or frozen is None:
+        return {}
+    steady = np.asarray(frozen, dtype=bool)[-int(np.sum(run.time_s >= SETTLE_S)):] if frozen else np.zeros(0, bool)
+    trim = loop.controller.disturbance_estimates.get("rudder_trim")
+    return {"disturbances_frozen_fraction": float(steady.mean()) if steady.size else 0.0,
+            "rudder_trim_estimate_deg": None if trim is None else math.degrees(trim)}
+
+
+def summarize(scores: list[dict[str, float | int | None]]) -> dict[str, Any]:
     """PER of the issue's schema: per-seed lists of each figure, and the counts runs and lost (|TSE| > 2 m after
     settling)."""
     per: dict[str, Any] = {name: [s[name] for s in scores] for name in (scores[0] if scores else {})}
@@ -245,6 +269,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--contenders", nargs="*", choices=list(CONTENDERS), default=list(CONTENDERS),
                         help="the contenders flown (default all)")
     parser.add_argument("--plot-only", action="store_true", help="only draw figures/envelope.png from --output")
+    parser.add_argument("--lockstep", action="store_true",
+                        help=f"also fly {', '.join(LOCKSTEP_CONDITIONS)} through the node graph in lockstep (with --full: always)")
     add_options(parser)
     args = parser.parse_args(argv)
     figure = args.output.parent / "figures" / "envelope.png"
@@ -270,11 +296,39 @@ def main(argv: list[str] | None = None) -> int:
             entry, lines = value
             print("\n".join(lines), flush=True)
             results["conditions"][name] = entry
+    if args.lockstep or args.full:
+        results["lockstep"] = lockstep(seeds, args.duration_s, args.output.parent / "envelope_lockstep",
+                                       processes=args.processes)
+        for name, entry in results["lockstep"].items():
+            for key, per in entry.items():
+                print(_line(f"{name} (lockstep)", key, per), flush=True)
     results["settings"]["wall_s"] = round(time.monotonic() - started, 1)
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(results, indent=1, default=float))
     print(f"wrote {args.output} and {plot(results, figure)}")
     return runner.exit_code()
+
+
+def lockstep(seeds: list[int], duration_s: float, out: Path, *, processes: int) -> dict[str, dict[str, Any]]:
+    """The lockstep subset: each condition's model identified offline, the tool's default design, flown in the
+    graph beside the ILOS node."""
+    config = load_design_config(PARAMS / "design" / "design.yaml")
+    conditions = [c for c in CONDITIONS if c.name in LOCKSTEP_CONDITIONS]
+    made = {c.name: designs(identified_model(c, seed=1000), config, ("lqg",))["lqg"] for c in conditions}
+    return lockstep_entries(conditions, made, seeds=seeds, duration_s=duration_s, settle_s=SETTLE_S,
+                            start_off_m=START_OFF_M, out=out, params_dir=PARAMS, processes=max(1, processes),
+                            summarize=summarize)
+
+
+def _line(name: str, key: str, per: dict[str, Any]) -> str:
+    """One printed line of a contender's PER."""
+    if "refused" in per:
+        return f"{name:28s} {key:11s} {per['refused']}"
+    return (f"{name:28s} {key:11s} TSE std {np.mean(per['tse_std_m']):.3f} "
+            f"[{min(per['tse_std_m']):.3f}-{max(per['tse_std_m']):.3f}] m, TSE mean {np.mean(per['tse_mean_m']):+.3f} m, "
+            f"TSE rms {np.mean(per['tse_rms_m']):.3f} m, STE std {np.mean(per['ste_std_m']):.3f} m, rate-limited {np.mean(per['rate_limited_fraction']):.3f}, "
+            f"resets {int(sum(per['estimator_resets']))}, lost {per['lost']}/{per['runs']}"
+            + (f", frozen {np.mean(per['disturbances_frozen_fraction']):.3f}" if "disturbances_frozen_fraction" in per else ""))
 
 
 def condition_cell(item: tuple[str, list[int], float, str, tuple[str, ...]]) -> tuple[dict[str, Any], list[str]]:
@@ -289,33 +343,33 @@ def condition_cell(item: tuple[str, list[int], float, str, tuple[str, ...]]) -> 
     model = identified_model(condition, seed=1000)
     entry: dict[str, Any] = {"plant": {"preset": condition.preset, **preset.to_dict()["plant"],
                                        **preset.to_dict()["variation"], **{k: v for k, v in condition.plant.items()}}}
-    contenders: dict[str, Callable[[], tuple[Law, ControlLoop | None]] | str] = {}
+    contenders: dict[str, ControllerDesign | str | None] = {}
     for key, design in designs(model, config, chosen).items():
         if isinstance(design, str):
             contenders[key] = design
         else:
-            contenders[key] = lambda design=design: loop_law(design)
+            contenders[key] = design
             entry[f"{key}_design"] = {"cross_track_max_m": _y_max(design), "observer": "okid" if key == "lqg" else "kalman",
                                       "disturbances": [] if design.augmentation is None else list(design.augmentation.names)}
     if "ilos" in chosen:
-        contenders["ilos"] = lambda: (IlosController(ilos).step, None)
-    for key, make in contenders.items():
-        if isinstance(make, str):
-            entry[key] = {"refused": make, "runs": 0, "lost": 0}
-            lines.append(f"{condition.name:28s} {key:11s} {make}")
+        contenders["ilos"] = None
+    for key, design in contenders.items():
+        if isinstance(design, str):
+            entry[key] = {"refused": design, "runs": 0, "lost": 0}
+            lines.append(_line(condition.name, key, entry[key]))
             continue
         scores = []
         for seed in seeds:
-            law, loop = make()
-            norm = Normalization.NONE if key == "ilos" else Normalization.EXACT
-            scores.append(score(fly(condition, law, seed, duration_s, norm),
-                                0 if loop is None else loop.counters.gate_resets))
-        entry[key] = per = summarize(scores)
-        lines.append(f"{condition.name:28s} {key:11s} TSE std {np.mean(per['tse_std_m']):.3f} "
-                     f"[{min(per['tse_std_m']):.3f}-{max(per['tse_std_m']):.3f}] m, TSE mean {np.mean(per['tse_mean_m']):+.3f} m, "
-                     f"TSE rms {np.mean(per['tse_rms_m']):.3f} m, "
-                     f"STE std {np.mean(per['ste_std_m']):.3f} m, rate-limited {np.mean(per['rate_limited_fraction']):.3f}, "
-                     f"resets {int(sum(per['estimator_resets']))}, lost {per['lost']}/{per['runs']}")
+            if design is None:
+                run = fly(condition, IlosController(ilos).step, seed, duration_s, Normalization.NONE)
+                scores.append(score(run, 0))
+                continue
+            frozen: list[bool] = []
+            law, loop = loop_law(design, frozen)
+            scores.append(score(fly(condition, law, seed, duration_s, Normalization.EXACT), loop.counters.gate_resets,
+                                loop, frozen))
+        entry[key] = summarize(scores)
+        lines.append(_line(condition.name, key, entry[key]))
     return entry, lines
 
 
