@@ -37,7 +37,8 @@ kalman:
     # s, the slow error's correlation time in the GPS-error state's design (unused without the state). Tuned, not the
     # physical 30-120 s: on seeds 91-93 (nominal-2, noisy-gps-0.3, long-correlation, 300 s runs) the mean TSE rms
     # was 0.267 m at 0.5 s, 0.266 at 1, 0.272 at 2, 0.278 at 3, 0.289 at 5, 0.312 at 10, 0.342 at 20, 0.361 at 30,
-    # 0.39 at 60 (lqg_kalman 0.283): with the physical time the state holds the fix's error at the line's start
+    # 0.39 at 60 (lqg_kalman 0.283); after main's anti-windup (propagation up to the stops) 0.248 at 1, 0.261 at 3,
+    # 0.404 at 30 (lqg_kalman 0.286). With the physical time the state holds the fix's error at the line's start
     # for minutes, a TSE offset that the TSE std does not show (bench/bench_envelope.py's tse_rms_m)
     gps_slow_correlation_s: 1.0
     gps_velocity_mps: 0.04       # m/s per axis (u-blox F9P / Garmin 16x: 0.05)
