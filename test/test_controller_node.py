@@ -152,10 +152,9 @@ def y_of(msg: TrackError) -> np.ndarray:
 def test_a_valid_track_error_gives_a_bounded_control_command_stamped_with_its_stamp(harness):
     cmd, state = harness.send(cross_track_normalized=0.5, azimuth_error_normalized=0.0, rudder_angle_rad=0.0)
     assert state.status == ControllerState.STATUS_RESET and state.status_message == "estimator reset for line 1"
-    if harness.node.design.kind is ControllerKind.LQG:  # the predictor form answers the first one from x_hat = 0
-        assert cmd.rudder_rate_rad_s == 0.0
-    else:
-        assert cmd.rudder_rate_rad_s < 0
+    # the LQG's first answer: 0 from x_hat = 0 (predictor form), or toward the line from the offset the governor's
+    # reference leaves to close (core.control.governor: the estimate starts there)
+    assert cmd.rudder_rate_rad_s < 0 or (harness.node.design.kind is ControllerKind.LQG and cmd.rudder_rate_rad_s == 0.0)
     cmd, state = harness.send(cross_track_normalized=0.5, azimuth_error_normalized=0.0, rudder_angle_rad=0.0)
     assert cmd.mode == RudderCommand.MODE_CONTROL and state.status == ControllerState.STATUS_ACTIVE
     assert math.isfinite(cmd.rudder_rate_rad_s) and cmd.rudder_rate_rad_s < 0  # steer back to starboard
@@ -193,16 +192,19 @@ def test_a_stale_track_error_gives_the_hold_command(harness):
     assert cmd.mode == RudderCommand.MODE_CONTROL
 
 
-def test_far_off_the_line_the_cross_track_is_clipped_before_the_controller(harness):
+def test_far_off_the_line_the_measurement_is_reported_whole_and_the_command_stays_within_the_limit(harness):
+    """The governor (the default) shapes the reference, not the measurement (the clip's path: test_control_loop.py)."""
+    assert harness.node.loop.governor is not None
     limit = harness.node.loop.cross_track_limit_m
     _, state = harness.send(cross_track_m=limit / 2, cross_track_normalized=limit / 8, azimuth_error_normalized=0.1,
                             rudder_angle_rad=0.05)
     assert list(state.measurement) == pytest.approx([limit / 8, 0.1, 0.05])
-    _, state = harness.send(cross_track_m=40.0, cross_track_normalized=10.0, azimuth_error_normalized=0.1,
-                            rudder_angle_rad=0.05)
-    assert list(state.measurement) == pytest.approx([10.0 * limit / 40.0, 0.1, 0.05])
+    cmd, state = harness.send(cross_track_m=40.0, cross_track_normalized=10.0, azimuth_error_normalized=0.1,
+                              rudder_angle_rad=0.05)
+    assert list(state.measurement) == pytest.approx([10.0, 0.1, 0.05])
+    assert abs(cmd.rudder_rate_rad_s) <= RATE_MAX + 1e-12
     _, state = harness.send(cross_track_m=-40.0, cross_track_normalized=-10.0)
-    assert state.measurement[0] == pytest.approx(-10.0 * limit / 40.0)
+    assert state.measurement[0] == pytest.approx(-10.0)
 
 
 def test_the_lqg_path_matches_the_controller_driven_by_hand(lqg):
@@ -388,7 +390,7 @@ def test_a_50_m_outlier_is_gated_and_said_so(lqg):
     assert state.status == ControllerState.STATUS_ACTIVE and cmd.mode == RudderCommand.MODE_CONTROL
     assert state.status_message.startswith("innovation gated: cross-track +")
     assert state.status_message.endswith("predicted (1 in a row, 1 in all)")
-    assert state.measurement[0] == pytest.approx(5.0 / 6.25)  # what was measured (clipped), though not used
+    assert state.measurement[0] == pytest.approx(50.0 / 6.25)  # what was measured, though not used
 
 
 def test_without_track_errors_the_safe_command_comes_at_the_deadline_on_sim_time(sim_time_lqg):

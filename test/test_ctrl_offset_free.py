@@ -25,6 +25,7 @@ import atlantis_sim.core.plant as plant_module
 from atlantis_gnc.core.common import GNC_PERIOD_S
 from atlantis_gnc.core.control import ControllerKind, LqgController, design_controller, load_controller, measurement
 from atlantis_gnc.core.control.disturbance import Augmentation, Disturbance
+from atlantis_gnc.core.control.governor import ReferenceGovernor
 from atlantis_gnc.core.design import loop_margins
 from atlantis_gnc.core.identification import identify
 from atlantis_gnc.core.model import IoRecord, Normalization, SpeedNormalization, load_model, save_model
@@ -76,11 +77,11 @@ def identified_model(seed=100):
     return identify(records, p=80, order=4, normalization=Normalization.EXACT).model
 
 
-def default_design(model):
-    """The tool's default LQG on `model` (what `atlantis-design MODEL -o OUT` writes)."""
+def default_design(model, grid_m=None):
+    """The tool's default LQG on `model` (what `atlantis-design MODEL -o OUT` writes; `grid_m`: on that grid)."""
     spec = tool.default_disturbances(DESIGN_SPEED_MPS, rudder_trim=tool.DEFAULT_DISTURBANCES in ("rudder_trim", "both"),
                                      cross_track_drift=tool.DEFAULT_DISTURBANCES in ("cross_track_drift", "both"))
-    grid = [y for y in tool.MARGIN_GRID_M if y >= tool.DEFAULT_MIN_CROSS_TRACK_MAX_M]
+    grid = grid_m or [y for y in tool.MARGIN_GRID_M if y >= tool.DEFAULT_MIN_CROSS_TRACK_MAX_M]
     _, design, margins = tool.default_cross_track_max(
         model, kind=ControllerKind.LQG, design_speed_mps=DESIGN_SPEED_MPS, rudder_rate_max_rad_s=RATE,
         form=tool.DEFAULT_FORM, disturbances=spec, rudder_angle_max_rad=math.radians(tool.DEFAULT_RUDDER_ANGLE_MAX_DEG),
@@ -95,10 +96,11 @@ def run(design, *, seed, duration_s=300.0, start_m=2.0, trim_at_s=math.inf, trim
     plant = Boat(params)
     plant.state = replace(plant.state, north_m=start_m)
     controller = LqgController(design)
+    governor = ReferenceGovernor(design)  # as the lqg_controller node flies it (core.control.governor)
 
     def law(e):
-        y = measurement(e, normalized=True, cross_track_limit_m=5.0)
-        return controller.step(y, hold=abs(e.cross_track_m) > 5.0).rudder_rate_rad_s
+        y = governor.shift(controller, measurement(e, normalized=True), e.normalization_speed_mps or e.speed_mps)
+        return controller.step(y).rudder_rate_rad_s
 
     return offline.run_offline(plant, east_line(), law, duration_s=duration_s,
                                normalization=SpeedNormalization(design.model.normalization))

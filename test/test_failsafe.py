@@ -26,6 +26,7 @@ from atlantis_gnc.core.control import (
     measurement,
 )
 from atlantis_gnc.core.control.control_loop import CommandKind, ControlInput, ControlLoop, LoopStatus, PositionSource
+from atlantis_gnc.core.control.governor import GovernorSettings
 from atlantis_gnc.core.failsafe import InnovationGate
 from atlantis_gnc.core.failsafe.failsafe import Failsafe, FailsafePolicy, FixLostAction, WingMode, wing_mode
 from atlantis_gnc.core.failsafe.heading_hold import HeadingHold, yaw_lever_from_model
@@ -303,7 +304,7 @@ def test_an_outlier_is_gated_the_other_outputs_still_update(design):
     outlier = error(12, y_m=50.0, psi=0.01, delta=0.01)
     prior = by_hand.x_hat.copy()
     d = loop.step(outlier, outlier.stamp_ns)
-    y = y_of(outlier)
+    y = measurement(outlier, normalized=True)  # not clipped: the governor's loop takes the true measurement
     predicted_y = y.copy()
     trial = LqgController(design)
     trial.x_hat = prior.copy()
@@ -335,7 +336,7 @@ def test_the_gate_resets_onto_a_change_that_persists(design):
 
 
 def test_the_gate_is_not_armed_after_a_reset_nor_during_an_intercept(design):
-    loop = ControlLoop(design)
+    loop = ControlLoop(design, governor=GovernorSettings(enabled=False))  # the clip's intercept
     far = [loop.step(error(k, y_m=30.0 - k), k * PERIOD_NS) for k in range(10)]  # clipped to 5 m: an intercept
     assert not any(d.gated for d in far) and loop.gate_ready_steps == 0
     fresh = ControlLoop(design)

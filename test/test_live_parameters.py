@@ -306,7 +306,10 @@ def test_controller_limit_turn_angle_and_failsafe_stages_change_from_the_next_tr
         assert state.measurement[0] == pytest.approx(4.0 / 6.25)  # within the 5 m limit
         assert params.set("cross_track_limit_m", 1.0).successful
         _, state = h.send(None, **far)
-        assert state.measurement[0] == pytest.approx(1.0 / 6.25)  # clipped to 1 m
+        assert state.measurement[0] == pytest.approx(4.0 / 6.25)  # the governor (the default) clips nothing
+        assert params.set("governor_enabled", False).successful and h.node.loop.governor is None
+        _, state = h.send(None, **far)
+        assert state.measurement[0] == pytest.approx(1.0 / 6.25)  # the clip: to 1 m
 
         turn = dict(far, phase=TrackError.PHASE_TURNING, turn_direction=1.0, rudder_angle_rad=0.0)
         cmd, _ = h.send(None, **turn)

@@ -5,7 +5,14 @@
     stale_after_s: 0.5           # s, a track error older than this when it arrives is not used (the hold, then the safe command)
     track_error_timeout_s: 0.33  # s after the last track error's stamp: the safe command at once (a deadline timer, not a poll);
                                  # above a GNC period + line_guidance's fix_timeout_s (0.28 s), below two GNC periods (0.4 s)
-    cross_track_limit_m: 5.0     # m, larger cross-track errors are clipped to this before the controller
+    cross_track_limit_m: 5.0     # m, with governor_enabled false: larger cross-track errors are clipped to this before the controller
+    # large signals (core/control/governor.py): a reference governor shapes the cross-track the LQR closes, so an
+    # intercept from metres off keeps the rudder's rate limit without detuning the tracking design
+    governor_enabled: true       # false: the clip above (the disturbance estimates frozen while clipped)
+    governor_horizon_steps: 60   # GNC periods the governor predicts the loop over (12 s)
+    governor_rudder_rate_fraction: 1.0   # of the design's rate limit, that the predicted command keeps
+    governor_rudder_angle_max_deg: 15.0  # deg, the rudder angle the predicted intercept keeps (stops at 25)
+    governor_azimuth_max_deg: 40.0       # deg, the largest intercept angle (azimuth error) predicted
     turn_rudder_angle_deg: 15.0  # deg, rudder held during the open-loop turns between lines
     max_gap_periods: 3           # GNC periods without a usable track error predicted through (the hold), then the safe command
     actuator_timeout_s: 0.3      # s, the actuator keeps the last command this long (the DBC's contract)

@@ -31,6 +31,7 @@ from atlantis_gnc.core.control.control_loop import (
     LoopSettings,
     LoopStatus,
 )
+from atlantis_gnc.core.control.governor import GovernorSettings
 from atlantis_gnc.core.failsafe import FailsafePolicy, HeadingHoldSettings, InnovationGate
 from atlantis_gnc.core.failsafe.failsafe import FixLostAction
 from atlantis_gnc.core.identification import identify
@@ -109,7 +110,8 @@ def test_the_loop_steers_back_towards_the_line(design):
 
 
 def test_a_far_cross_track_is_scaled_to_the_limit_before_the_estimator(design):
-    loop, by_hand = ControlLoop(design, cross_track_limit_m=2.0), LqgController(design)
+    # the clip (governor off); the governor's path: test_governor.py
+    loop, by_hand = ControlLoop(design, cross_track_limit_m=2.0, governor=GovernorSettings(enabled=False)), LqgController(design)
     e = ControlInput(stamp_ns=0, valid=True, phase=Phase.TRACKING, line_id=1, normalization=1, cross_track_m=40.0,
                      azimuth_error_rad=0.0, rudder_angle_rad=0.0, cross_track_normalized=40.0 / 6.25)
     d = loop.step(e, 0)
@@ -308,7 +310,8 @@ def test_holds_count_as_periods_without_a_measurement_towards_the_reset(design):
 
 
 def test_a_hold_then_a_gap_is_predicted_with_zero(design):
-    loop, by_hand = ControlLoop(design), LqgController(design)
+    # the plain LQG's estimator (governor off): the governor moves the estimate by its reference
+    loop, by_hand = ControlLoop(design, governor=GovernorSettings(enabled=False)), LqgController(design)
     errors = random_errors(4, seed=14)
     run(loop, errors)
     for e in errors:
@@ -413,7 +416,8 @@ NODE_VALUES = {
     "heading_hold_lever_m": 2.0, "heading_hold_natural_frequency_rad_s": 0.8, "heading_hold_damping_ratio": 0.9,
     "heading_hold_rudder_angle_max_deg": 8.0, "heading_hold_rudder_time_constant_s": 0.5,
     "rudder_trim_time_constant_s": 10.0, "innovation_gate_cross_track_m": 1.5, "innovation_gate_azimuth_deg": 20.0,
-    "innovation_gate_max_consecutive": 4,
+    "innovation_gate_max_consecutive": 4, "governor_enabled": True, "governor_horizon_steps": 50,
+    "governor_rudder_rate_fraction": 0.9, "governor_rudder_angle_max_deg": 12.0, "governor_azimuth_max_deg": 35.0,
     "controller_file": "not read here", "track_error_timeout_s": 0.4,  # the node's own: ignored by the loop
 }
 """A full set of the lqg_controller node's loop parameters (ROS units: degrees), none of them a default."""
@@ -428,7 +432,9 @@ def by_keywords(design: ControllerDesign) -> ControlLoop:
         heading_hold=HeadingHoldSettings(lever_m=2.0, natural_frequency_rad_s=0.8, damping_ratio=0.9,
                                          rudder_angle_max_rad=math.radians(8.0), rudder_time_constant_s=0.5),
         innovation_gate=InnovationGate(cross_track_m=1.5, azimuth_rad=math.radians(20.0), max_consecutive=4),
-        rudder_trim_time_constant_s=10.0)
+        rudder_trim_time_constant_s=10.0,
+        governor=GovernorSettings(horizon_steps=50, rudder_rate_fraction=0.9, rudder_angle_max_rad=math.radians(12.0),
+                                  azimuth_max_rad=math.radians(35.0)))
 
 
 def same(a: ControlDecision | None, b: ControlDecision | None) -> bool:
@@ -443,6 +449,8 @@ def test_from_parameters_is_the_loop_the_keywords_build(design):
     for name in ("cross_track_limit_m", "turn_rudder_angle_rad", "stale_after_ns", "max_gap_periods", "actuator_timeout_s",
                  "policy", "gate", "trim_alpha"):
         assert getattr(built, name) == getattr(by_hand, name), name
+    assert built.governor is not None and by_hand.governor is not None
+    assert built.governor.settings == by_hand.governor.settings != GovernorSettings()
     assert built.heading_hold == by_hand.heading_hold and built.heading_hold.lever_m == 2.0
     errors = random_errors(40, seed=3)
     errors[20] = track_error(errors[20].stamp_ns, yn=0.5, psin=0.3)  # a far one: clipped, gated
@@ -464,6 +472,8 @@ def test_from_parameters_names_a_missing_parameter(design):
     ({"max_gap_periods": 2.5}, "max_gap_periods must be an integer; found 2.5"),
     ({"rudder_trim_time_constant_s": 0.0}, "rudder_trim_time_constant_s must be positive; found 0.0"),
     ({"turn_rudder_angle_deg": math.inf}, "turn_rudder_angle_rad must be finite; found inf"),
+    ({"governor_horizon_steps": 1}, "governor horizon_steps must be an integer >= 2; found 1"),
+    ({"governor_rudder_rate_fraction": 1.5}, r"governor rudder_rate_fraction must be in \(0, 1\]; found 1.5"),
 ])
 def test_live_settings_are_refused_as_at_start(design, change, match):
     values = {**NODE_VALUES, **change}
@@ -476,11 +486,12 @@ def test_live_settings_are_refused_as_at_start(design, change, match):
 def test_configure_changes_the_next_step_and_keeps_the_estimate_and_the_counters(design):
     errors = random_errors(20, seed=4)
     far = track_error(20 * PERIOD_NS, yn=0.6)  # 3.75 m: beyond a 2 m limit, within the 4 m one
-    loop, reference = by_keywords(design), by_keywords(design)
+    clip = {**NODE_VALUES, "governor_enabled": False}  # the clip's limit (with the governor it is not used)
+    loop, reference = ControlLoop.from_parameters(design, clip), ControlLoop.from_parameters(design, clip)
     run(loop, errors), run(reference, errors)
-    loop.configure(LoopSettings.from_parameters({**NODE_VALUES, "cross_track_limit_m": 2.0}))
+    loop.configure(LoopSettings.from_parameters({**clip, "cross_track_limit_m": 2.0}))
     assert loop.counters == reference.counters and np.array_equal(loop.controller.x_hat, reference.controller.x_hat)
-    narrowed = by_keywords(design)
+    narrowed = ControlLoop.from_parameters(design, clip)
     narrowed.cross_track_limit_m = 2.0
     run(narrowed, errors)
     d, d_reference, d_narrowed = (lp.step(far, far.stamp_ns) for lp in (loop, reference, narrowed))

@@ -73,8 +73,17 @@ PARAMETERS = (
     ParameterSpec("track_error_timeout_s", 0.33, "no track error this long after the last one's stamp: the safe command at "
                   "once (a deadline timer); above a GNC period + line_guidance's fix_timeout_s, below two GNC periods, s"
                   + _LIVE, 0.05, 10.0),
-    ParameterSpec("cross_track_limit_m", 5.0, "cross-track error beyond this is clipped to it before the controller, m" + _LIVE,
-                  0.5, 100.0),
+    ParameterSpec("cross_track_limit_m", 5.0, "with governor_enabled false, cross-track error beyond this is clipped to it "
+                  "before the controller, m" + _LIVE, 0.5, 100.0),
+    ParameterSpec("governor_enabled", True, "a reference governor shapes the cross-track the LQR closes (large signals "
+                  "within the rate limit); false: the clip of cross_track_limit_m" + _LIVE),
+    ParameterSpec("governor_horizon_steps", 60, "GNC periods the governor predicts the loop over" + _LIVE, 2, 500),
+    ParameterSpec("governor_rudder_rate_fraction", 1.0, "fraction of the design's rudder-rate limit the governor's "
+                  "predicted command keeps" + _LIVE, 0.1, 1.0),
+    ParameterSpec("governor_rudder_angle_max_deg", 15.0, "rudder angle the governor's predicted intercept keeps, deg"
+                  + _LIVE, 1.0, 25.0),
+    ParameterSpec("governor_azimuth_max_deg", 40.0, "largest azimuth error (intercept angle) the governor's prediction "
+                  "keeps, deg" + _LIVE, 5.0, 80.0),
     ParameterSpec("turn_rudder_angle_deg", 15.0, "rudder angle held during the open-loop turns between lines, deg" + _LIVE,
                   0.0, 30.0),
     ParameterSpec("max_gap_periods", 3, "GNC periods without a usable measurement the estimator predicts through (the hold) "

@@ -3,7 +3,8 @@
     atlantis-design MODEL.yaml -o CONTROLLER.yaml [--cross-track-max-m Y] [--rudder-angle-max-deg 10] [--design-speed-mps 2]
                     [--form current|predictor] [--disturbances rudder_trim|both|cross_track_drift|none]
                     [--observer okid|kalman] [--config DESIGN.yaml]
-                    [--latency-s 0.02] [--return-from-m 2 5 8] [--rudder-stop-deg 25] [--force] [--family-dir DIR]
+                    [--latency-s 0.02] [--return-from-m 2 5 10] [--rudder-stop-deg 25] [--no-governor] [--force]
+                    [--family-dir DIR]
 
 Robust criteria: every design is also evaluated on the identified
 model and on perturbed ones (rudder gain, yaw lag, latency, speed:
@@ -22,12 +23,13 @@ For every design it prints K, the closed-loop poles and the loop's gain, phase
 and delay margins (loop broken at the rudder-rate input, on the identified
 model with the modelled command latency: :mod:`atlantis_gnc.core.design.margins`),
 and for the design it writes, whether it comes back to the line from 2, 5 and
-8 m against the rudder's rate limit and stops (:mod:`atlantis_gnc.core.design.large_signal`:
-a limit cycle the linear margins do not show). It refuses (exit 2) a design
+10 m against the rudder's rate limit and stops (:mod:`atlantis_gnc.core.design.large_signal`:
+a limit cycle the linear margins do not show), flown as the controller flies it, through the
+reference governor (:mod:`atlantis_gnc.core.control.governor`; --no-governor: the LQR alone). It refuses (exit 2) a design
 whose delay margin is below one GNC period, whose gains steer away from the
 line, or that does not come back, unless --force. Without --cross-track-max-m
-the y_max is the smallest of MARGIN_GRID_M (from --min-cross-track-max-m) that
-keeps that delay margin and comes back.
+the y_max is the smallest of MARGIN_GRID_M (from --min-cross-track-max-m, default
+0.3 m) that keeps that delay margin and comes back.
 
 By default the LQG carries the rudder-trim disturbance state
 (:mod:`atlantis_gnc.core.control.disturbance`; --disturbances both adds the
@@ -71,6 +73,7 @@ from atlantis_gnc.core.control import (
     design_controller,
     save_controller,
 )
+from atlantis_gnc.core.control.governor import DEFAULT_GOVERNOR, GovernorSettings
 from atlantis_gnc.core.design import (
     DEFAULT_LATENCY_S,
     DEFAULT_RUDDER_STOP_RAD,
@@ -102,12 +105,16 @@ FAMILY_CROSS_TRACK_MAX_M = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 DEFAULT_TARGET_DELAY_MARGIN_PERIODS = 1.0
 """The delay margin the default y_max keeps, in GNC periods (the refusal limit)."""
 DEFAULT_MIN_CROSS_TRACK_MAX_M = 0.3
-"""The smallest y_max the default considers, m. The margins are those of the linear loop; the rudder's rate
-limit is not linear. On the demo's identified model every design below 0.3 m that kept the delay margin
-(0.05-0.2 m, margins 0.5-0.8 s) limit-cycled against the simulated boat from a 5-8 m start, the rudder
-slewing at its limit (STE std 4-8 m offline), while 0.3 m held the line from 2, 5 and 8 m (0.16-0.17 m).
-The large-signal check (core.design.large_signal) finds the same 0.3 m on that model from the whole grid; the floor
-stays as a second guard, the check's evidence being two models."""
+"""The smallest y_max the default considers, m: kept, for tracking rather than for large signals. With the LQR
+alone every design below it limit-cycled on the demo's model from a 5-8 m start. The controller now flies intercepts
+through the reference governor (core.control.governor) and the large-signal check flies it so: on the demo's model
+every y_max of the grid then comes back, and without the floor (--min-cross-track-max-m 0) the tool picks 0.05 m,
+which through the governor also comes back from 5 m against the simulated boat (test_ctrl_offset_free's no-windup
+run; the clip lost the line there, STE std 8 m). But that design does not track: offsets of 0.46-0.50 m remain after
+a 3 deg trim step and 0.08 m in a 0.1 m/s current (targets 0.02 m; the same with the clip), and the rate limit is hit
+on 27 % of the steady steps at 2 m/s, 64 % at 1.5 m/s (bench/bench_large_signal.py, nominal plant; 0.3 m: 0 % and
+0.7 %). The noise, not the intercept, now sets the smallest y_max; a criterion for it (the steady rate use on the
+sensors' noise over the speed range) is what would replace this floor."""
 MARGIN_GRID_M = (0.05, 0.075, 0.1, 0.125, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
 """The y_max searched for the default: the smallest keeping a delay margin of one GNC period, m."""
 DEFAULT_RUDDER_ANGLE_MAX_DEG = math.inf
@@ -173,9 +180,11 @@ def robust_cross_track_max(model: StateSpaceModel, config: DesignConfig, *, obse
                            starts_m: Sequence[float] = DEFAULT_STARTS_M,
                            rudder_stop_rad: float = DEFAULT_RUDDER_STOP_RAD,
                            plants: Sequence[tuple[str, control.StateSpace]] | None = None,
+                           governor: GovernorSettings | None = DEFAULT_GOVERNOR,
                            ) -> tuple[float, ControllerDesign, Robustness]:
     """The tightest y_max of the configuration's grid whose LQG (with `observer`) meets the robust criteria, keeps
-    a delay margin of one GNC period, steers to the line and comes back from each of `starts_m`.
+    a delay margin of one GNC period, steers to the line and comes back from each of `starts_m` (through the
+    reference governor of `governor`; None: the LQR alone).
 
     Raises
     ------
@@ -206,7 +215,7 @@ def robust_cross_track_max(model: StateSpaceModel, config: DesignConfig, *, obse
             tried.append(f"{y_max:g} m: steers away from the line")
             continue
         stuck = [r for r in returns_from(design, starts_m, design_speed_mps=design_speed_mps,
-                                         rudder_stop_rad=rudder_stop_rad) if not r.returned]
+                                         rudder_stop_rad=rudder_stop_rad, governor=governor) if not r.returned]
         if stuck:
             tried.append(f"{y_max:g} m: {stuck[0].describe()}")
             continue
@@ -254,10 +263,13 @@ def default_cross_track_max(model: StateSpaceModel, *, kind: ControllerKind, des
                             rudder_angle_max_rad: float = math.inf,
                             minimum_delay_margin_s: float | None = None,
                             starts_m: Sequence[float] = DEFAULT_STARTS_M,
-                            rudder_stop_rad: float = DEFAULT_RUDDER_STOP_RAD) -> tuple[float, ControllerDesign, DesignMargins]:
+                            rudder_stop_rad: float = DEFAULT_RUDDER_STOP_RAD,
+                            governor: GovernorSettings | None = DEFAULT_GOVERNOR,
+                            ) -> tuple[float, ControllerDesign, DesignMargins]:
     """The smallest y_max of `grid_m` whose design keeps a delay margin of `minimum_delay_margin_s` (default one
     GNC period), steers to the line, and comes back to it from each of `starts_m` against the rate limit and the
-    rudder stops (:mod:`atlantis_gnc.core.design.large_signal`; no starts: not checked).
+    rudder stops (:mod:`atlantis_gnc.core.design.large_signal`, through the reference governor of `governor`,
+    None: the LQR alone; no starts: not checked).
 
     Raises
     ------
@@ -280,7 +292,7 @@ def default_cross_track_max(model: StateSpaceModel, *, kind: ControllerKind, des
         if margins.closed_loop_stable and margins.delay_margin_s >= minimum and steers_toward_line(
                 design, design_speed_mps=design_speed_mps):
             stuck = [r for r in returns_from(design, starts_m, design_speed_mps=design_speed_mps,
-                                             rudder_stop_rad=rudder_stop_rad) if not r.returned]
+                                             rudder_stop_rad=rudder_stop_rad, governor=governor) if not r.returned]
             if not stuck:
                 return y_max, design, margins
             limit_cycles.append(f"{y_max:g} m ({stuck[0].describe()})")
@@ -403,12 +415,16 @@ def main(argv: list[str] | None = None) -> int:
                              "least this many GNC periods (default 1)")
     parser.add_argument("--min-cross-track-max-m", type=float, default=DEFAULT_MIN_CROSS_TRACK_MAX_M,
                         help="without --cross-track-max-m, the smallest y_max considered, m (default 0.3: tighter "
-                             "designs limit-cycle against the rudder's rate limit from a few metres off the line)")
+                             "designs come back through the governor but saturate the rate on the sensors' noise while "
+                             "tracking)")
+    parser.add_argument("--no-governor", action="store_true",
+                        help="the large-signal check flies the LQR alone (a controller run with governor_enabled "
+                             "false), not through the reference governor")
     parser.add_argument("--rudder-stop-deg", type=float, default=math.degrees(DEFAULT_RUDDER_STOP_RAD),
                         help="the rudder's stops for the large-signal check, deg (default 25, the Atlantis')")
     parser.add_argument("--return-from-m", type=float, nargs="*", default=list(DEFAULT_STARTS_M),
                         help="offsets the controller must come back from against the rate limit and the stops, m "
-                             "(default 2 5 8; none: not checked)")
+                             "(default 2 5 10; none: not checked)")
     parser.add_argument("--force", action="store_true",
                         help="write the controller even when its margins, steering or large-signal return fail the checks")
     parser.add_argument("--family-dir", type=Path, help="also write the y_max family (family.txt, pole_zero.png, margins.png) here")
@@ -438,6 +454,7 @@ def main(argv: list[str] | None = None) -> int:
             raise DesignError(f"--rudder-stop-deg and --return-from-m must be positive and finite; found "
                               f"{args.rudder_stop_deg:g} deg and {args.return_from_m} m")
         kalman = lqg and observer == "kalman"
+        governor = None if args.no_governor else GovernorSettings()
         if kalman and form is not EstimatorForm.CURRENT:
             raise DesignError("the kalman observer is designed for the current form: --form current")
         if args.rudder_angle_max_deg is not None:
@@ -455,7 +472,8 @@ def main(argv: list[str] | None = None) -> int:
             y_max_m, _, _ = robust_cross_track_max(model, config, observer=observer, design_speed_mps=args.design_speed_mps,
                                                    rudder_rate_max_rad_s=rate, rudder_angle_max_rad=delta_max, form=form,
                                                    disturbances=disturbances, latency_s=args.latency_s,
-                                                   starts_m=args.return_from_m, rudder_stop_rad=stop_rad, plants=plants)
+                                                   starts_m=args.return_from_m, rudder_stop_rad=stop_rad, plants=plants,
+                                                   governor=governor)
             print(f"y_max {y_max_m:g} m: the tightest of {list(config.kalman.cross_track_max_grid_m)} m whose design with "
                   f"the kalman observer meets the robust criteria, keeps a delay margin of one GNC period"
                   + (f" and comes back from {', '.join(f'{v:g}' for v in args.return_from_m)} m" if args.return_from_m else ""))
@@ -466,7 +484,7 @@ def main(argv: list[str] | None = None) -> int:
                                                     minimum_delay_margin_s=args.target_delay_margin_periods * model.dt_s,
                                                     grid_m=[y for y in MARGIN_GRID_M if y >= args.min_cross_track_max_m],
                                                     starts_m=args.return_from_m if lqg else (),
-                                                    rudder_stop_rad=stop_rad)
+                                                    rudder_stop_rad=stop_rad, governor=governor)
             print(f"y_max {y_max_m:g} m: the smallest of {[y for y in MARGIN_GRID_M if y >= args.min_cross_track_max_m]} m "
                   f"keeping a delay margin of "
                   f"{args.target_delay_margin_periods * model.dt_s:g} s ({args.target_delay_margin_periods:g} GNC periods)"
@@ -525,8 +543,9 @@ def main(argv: list[str] | None = None) -> int:
         returns: list[LargeSignalReturn] = []
         if lqg and args.return_from_m:
             returns = returns_from(design, args.return_from_m, design_speed_mps=args.design_speed_mps,
-                                   rudder_stop_rad=stop_rad)
-            print("large-signal return (rate limit, stops " f"{args.rudder_stop_deg:g} deg): "
+                                   rudder_stop_rad=stop_rad, governor=governor)
+            print("large-signal return (rate limit, stops " f"{args.rudder_stop_deg:g} deg, "
+                  f"{'the LQR alone' if governor is None else 'reference governor'}): "
                   + "; ".join(r.describe() for r in returns))
             stuck = [r for r in returns if not r.returned]
             if stuck and not args.force:
@@ -544,6 +563,7 @@ def main(argv: list[str] | None = None) -> int:
                                "identified_peak_sensitivity": figures.identified.peak_sensitivity}}
                if figures is not None else {}),
             **({"large_signal_return": {"rudder_stop_deg": args.rudder_stop_deg, "design_speed_mps": args.design_speed_mps,
+                                        "governor": governor is not None,
                                         "tail_max_m": {f"{r.start_m:g}": round(r.tail_max_m, 4) for r in returns}}}
                if returns else {})})
         save_controller(args.output, design)

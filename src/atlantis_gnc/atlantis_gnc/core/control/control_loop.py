@@ -14,11 +14,19 @@ command: the LQG's (eq. 30-31), an open-loop turn between lines, or the hold
 - after more than `max_gap_periods` periods without a measurement, and at a
   new line or the end of a turn, the estimator is reset (a rudder-trim
   disturbance estimate is kept);
-- with disturbance states (core.control.disturbance), their estimates freeze while
-  the cross-track is clipped for an intercept, and stay as they are through a
-  prediction; the estimator propagates with the rate that moved the rudder
-  (inside LqgController.step): no wind-up through holds, turns, gaps or
-  saturated transients.
+- large signals (an intercept from metres off the line): by default the
+  reference governor of :mod:`.governor` shapes the cross-track the LQR
+  closes (r from the measured offset monotone to 0, as fast as the
+  predicted loop keeps the rate, rudder-angle and azimuth limits; the plain
+  LQR once r = 0); the estimator runs on the measurement in the reference's
+  coordinates, its innovation that of the true fix, so nothing is held for
+  it. With `governor.enabled` False, today's clip: the cross-track scaled
+  down to `cross_track_limit_m`, the disturbance estimates frozen while
+  clipped;
+- with disturbance states (core.control.disturbance), the estimator
+  propagates with the rate that moved the rudder (inside
+  LqgController.step), and the estimates stay as they are through a
+  prediction: no wind-up through holds, turns, gaps or saturated transients.
 
 Failsafes: a track error the loop cannot use
 gives the hold (rate 0, the estimator predicting) for up to
@@ -74,6 +82,7 @@ from ..failsafe import (
 from ..model import Normalization
 from ..navigation import Phase, PositionSource, turn_rate_command
 from .disturbance import Disturbance
+from .governor import GovernorSettings, ReferenceGovernor
 from .kinematic import PAPER_LEVER_M
 from .lqg import ControllerDesign, ControllerKind, LqgController, TrackErrorValues, lqg_step, measurement
 
@@ -141,6 +150,8 @@ class ControlDecision:
     gated: bool = False
     disturbances_frozen: bool = False
     """The disturbance estimates were held this step (LqgStepResult.disturbances_frozen; False without a step)."""
+    reference: float = 0.0
+    """The governor's cross-track reference r, model units (0: the plain LQR, or no governor)."""
 
     @property
     def wing(self) -> WingMode:
@@ -189,6 +200,7 @@ class LoopSettings:
     failsafe: FailsafePolicy
     innovation_gate: InnovationGate
     rudder_trim_time_constant_s: float
+    governor: GovernorSettings = GovernorSettings()
 
     def __post_init__(self) -> None:
         if isinstance(self.max_gap_periods, bool) or not isinstance(self.max_gap_periods, int):
@@ -225,7 +237,8 @@ class LoopSettings:
                    turn_rudder_angle_rad=math.radians(_parameter(p, "turn_rudder_angle_deg")),
                    stale_after_s=_parameter(p, "stale_after_s"), max_gap_periods=_parameter(p, "max_gap_periods"),
                    failsafe=policy, innovation_gate=gate,
-                   rudder_trim_time_constant_s=_parameter(p, "rudder_trim_time_constant_s"))
+                   rudder_trim_time_constant_s=_parameter(p, "rudder_trim_time_constant_s"),
+                   governor=GovernorSettings.from_parameters(p))
 
 
 class ControlLoop:
@@ -246,14 +259,17 @@ class ControlLoop:
                  turn_rudder_angle_rad: float = math.radians(15.0), stale_after_s: float = 0.5,
                  max_gap_periods: int = 3, actuator_timeout_s: float = 0.3,
                  failsafe: FailsafePolicy | None = None, heading_hold: HeadingHoldSettings | None = None,
-                 innovation_gate: InnovationGate | None = None, rudder_trim_time_constant_s: float = 20.0) -> None:
+                 innovation_gate: InnovationGate | None = None, rudder_trim_time_constant_s: float = 20.0,
+                 governor: GovernorSettings | None = None) -> None:
         if not (math.isfinite(actuator_timeout_s) and actuator_timeout_s > 0):
             raise ValueError(f"actuator_timeout_s must be positive; found {actuator_timeout_s!r}")
         settings = LoopSettings(cross_track_limit_m=cross_track_limit_m, turn_rudder_angle_rad=turn_rudder_angle_rad,
                                 stale_after_s=stale_after_s, max_gap_periods=max_gap_periods,
                                 failsafe=failsafe or FailsafePolicy(), innovation_gate=innovation_gate or InnovationGate(),
-                                rudder_trim_time_constant_s=rudder_trim_time_constant_s)
+                                rudder_trim_time_constant_s=rudder_trim_time_constant_s,
+                                governor=governor or GovernorSettings())
         self.design = design
+        self.governor: ReferenceGovernor | None = None
         self.controller = LqgController(design)
         names = design.augmentation.names if design.augmentation is not None else ()
         self.kept_disturbances = tuple(n for n in names if n == Disturbance.RUDDER_TRIM.value)
@@ -321,6 +337,10 @@ class ControlLoop:
         self.max_gap_periods = settings.max_gap_periods
         self.policy, self.gate = settings.failsafe, settings.innovation_gate
         self.trim_alpha = min(1.0, self.dt_s / settings.rudder_trim_time_constant_s)
+        if not settings.governor.enabled:
+            self.governor = None
+        elif self.governor is None or self.governor.settings != settings.governor:
+            self.governor = ReferenceGovernor(self.design, settings.governor)  # r restarts from the next measurement
 
     def reset(self, reason: str) -> None:
         """Forget the estimate (a new line, the end of a turn, a long gap); counted once per estimate forgotten.
@@ -329,6 +349,8 @@ class ControlLoop:
         to the line; a cross-track drift belongs to the line and is forgotten with it.
         """
         self.controller.reset(keep=self.kept_disturbances)
+        if self.governor is not None:
+            self.governor.reset()
         if self.active or not self.started:  # not again for an estimate a gap or a turn has already forgotten
             self.counters.resets += 1
             self.last_reset_reason = reason
@@ -432,8 +454,14 @@ class ControlLoop:
             self.active = self.started = True
         self.line_id, self.phase = e.line_id, e.phase
         # ControlInput is frozen; the protocol only reads the fields
-        y = measurement(cast(TrackErrorValues, e), normalized=self.normalized, cross_track_limit_m=self.cross_track_limit_m)
-        clipped = abs(e.cross_track_m) > self.cross_track_limit_m
+        if self.governor is not None:  # the true measurement, in the coordinates of the governor's reference
+            measured = measurement(cast(TrackErrorValues, e), normalized=self.normalized)
+            y = self.governor.shift(self.controller, measured, e.normalization_speed_mps or e.speed_mps)
+            clipped = False
+        else:
+            y = measured = measurement(cast(TrackErrorValues, e), normalized=self.normalized,
+                                       cross_track_limit_m=self.cross_track_limit_m)
+            clipped = abs(e.cross_track_m) > self.cross_track_limit_m
         check = self._gate_check(e, y, clipped)
         if check is not None and check.refused:
             if not dead_reckoned and self.on_dead_reckoning:
@@ -445,7 +473,7 @@ class ControlLoop:
                 self.gated_in_row += 1
                 self.counters.gated += 1
                 if self.gated_in_row <= self.gate.max_consecutive:
-                    return self._gated(e, y, check, predicted, failsafe, failsafe_reason)
+                    return self._gated(e, y, measured, check, predicted, failsafe, failsafe_reason)
                 self.reset("innovation gated")
                 self.counters.gate_resets += 1
                 status, message = LoopStatus.RESET, (f"{check.describe(self.gate)}: {self.gate.max_consecutive} steps in a "
@@ -465,9 +493,11 @@ class ControlLoop:
             self.rudder_trim_rad = trim + self.trim_alpha * (e.rudder_angle_rad - trim)
         self.last_sent_rad_s = result.rudder_rate_rad_s
         return ControlDecision(e.stamp_ns, result.rudder_rate_rad_s, CommandKind.CONTROL, status, message,
-                               saturated=result.saturated, y=y, x_hat=result.x_hat_next, innovation=result.innovation,
+                               saturated=result.saturated, y=measured, x_hat=self._true_estimate(result.x_hat_next),
+                               innovation=result.innovation,
                                predicted_periods=predicted, failsafe=failsafe, failsafe_reason=failsafe_reason,
-                               disturbances_frozen=result.disturbances_frozen)
+                               disturbances_frozen=result.disturbances_frozen,
+                               reference=self.governor.reference or 0.0 if self.governor is not None else 0.0)
 
     def _gate_check(self, e: ControlInput, y: FloatArray, clipped: bool) -> GateResult | None:
         """The innovation this measurement would have, against the gate (None: no estimator, or no gate)."""
@@ -477,7 +507,13 @@ class ControlLoop:
         return self.gate.check(trial.innovation, normalization=Normalization(self.design.model.normalization),
                                speed_mps=e.normalization_speed_mps)
 
-    def _gated(self, e: ControlInput, y: FloatArray, check: GateResult, predicted: int,
+    def _true_estimate(self, x_hat: FloatArray) -> FloatArray:
+        """The estimate in the line's coordinates (the governor's estimate is of the state less v r)."""
+        if self.governor is None or not self.governor.reference or self.design.kind is not ControllerKind.LQG:
+            return x_hat
+        return x_hat + self.governor.v * self.governor.reference
+
+    def _gated(self, e: ControlInput, y: FloatArray, measured: FloatArray, check: GateResult, predicted: int,
                failsafe: Failsafe, failsafe_reason: str) -> ControlDecision:
         """The refused outputs replaced by their prediction (innovation 0 there); the others update as usual.
 
@@ -495,7 +531,8 @@ class ControlLoop:
         self.last_sent_rad_s = result.rudder_rate_rad_s
         message = f"{check.describe(self.gate)}: predicted ({self.gated_in_row} in a row, {self.counters.gated} in all)"
         return ControlDecision(e.stamp_ns, result.rudder_rate_rad_s, CommandKind.CONTROL, LoopStatus.ACTIVE, message,
-                               saturated=result.saturated, y=y, x_hat=result.x_hat_next, innovation=trial.innovation,
+                               saturated=result.saturated, y=measured, x_hat=self._true_estimate(result.x_hat_next),
+                               innovation=trial.innovation,
                                predicted_periods=predicted, failsafe=failsafe, failsafe_reason=failsafe_reason, gated=True,
                                disturbances_frozen=result.disturbances_frozen)
 
