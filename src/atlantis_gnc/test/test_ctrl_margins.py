@@ -99,7 +99,8 @@ def test_looser_designs_have_larger_delay_margins_and_refusal(model):
 def test_design_tool_refuses_a_small_delay_margin_unless_forced(model, tmp_path, capsys):
     model_file = save_model(tmp_path / "model.yaml", model)
     out = tmp_path / "c.yaml"
-    late = ["--cross-track-max-m", "0.1", "--rudder-angle-max-deg", "inf", "--latency-s", "0.5"]  # a late rudder eats the delay margin
+    late = ["--observer", "okid",  # the paper's observer: no robust criteria refuse it first
+            "--cross-track-max-m", "0.1", "--rudder-angle-max-deg", "inf", "--latency-s", "0.5"]  # a late rudder eats the delay margin
     assert tool.main([str(model_file), "-o", str(out), *late]) == 2
     assert "delay margin must be at least 0.2 s (one GNC period) with the modelled latency 0.5 s" in capsys.readouterr().err
     assert not out.exists()
@@ -111,8 +112,8 @@ def test_design_tool_refuses_a_small_delay_margin_unless_forced(model, tmp_path,
 def test_design_tool_default_y_max_is_the_smallest_keeping_the_margin_and_coming_back(model, tmp_path, capsys):
     model_file = save_model(tmp_path / "model.yaml", model)
     out = tmp_path / "c.yaml"
-    # the whole grid (the default floor of 0.3 m is pinned below)
-    assert tool.main([str(model_file), "-o", str(out), "--family-dir", str(tmp_path / "fam"),
+    # the paper's observer on the whole grid (its floor of 0.3 m is pinned below)
+    assert tool.main([str(model_file), "-o", str(out), "--observer", "okid", "--family-dir", str(tmp_path / "fam"),
                       "--min-cross-track-max-m", "0", "--disturbances", "rudder_trim", "--rudder-angle-max-deg", "10"]) == 0
     text = capsys.readouterr().out
     chosen = float(text.split("y_max ")[1].split(" m")[0])
@@ -131,9 +132,9 @@ def test_design_tool_default_y_max_is_the_smallest_keeping_the_margin_and_coming
 
 
 @pytest.mark.e2e  # the design tool end to end
-def test_by_default_the_tool_considers_no_y_max_below_its_floor(model, tmp_path, capsys):
+def test_with_the_papers_observer_the_tool_considers_no_y_max_below_its_floor(model, tmp_path, capsys):
     model_file = save_model(tmp_path / "model.yaml", model)
-    assert tool.main([str(model_file), "-o", str(tmp_path / "c.yaml")]) == 0
+    assert tool.main([str(model_file), "-o", str(tmp_path / "c.yaml"), "--observer", "okid"]) == 0
     chosen = float(capsys.readouterr().out.split("y_max ")[1].split(" m")[0])
     assert chosen >= tool.DEFAULT_MIN_CROSS_TRACK_MAX_M == 0.3
 

@@ -46,7 +46,7 @@ def test_the_shipped_configuration_holds_the_issues_criteria_and_cases() -> None
     p = config.perturbations
     assert (p.rudder_gains, p.yaw_lag_factors, p.extra_latencies_s) == ((0.6, 1.4), (0.5, 1.5), (0.0, 0.04, 0.06))
     assert min(p.speeds_mps) == 1.0 and max(p.speeds_mps) == 3.5
-    assert config.observer == "okid" and config.refuses("kalman") and not config.refuses("okid")
+    assert config.observer == "kalman" and config.refuses("kalman") and not config.refuses("okid")
     assert isinstance(config.kalman.noise, ObserverNoise) and config.kalman.noise.input_noise_rad_s > 0
     assert len(PerturbationSet().cases()) == 1 + 2 + 2 + 3 + 5
     assert any("disk margin >= 0.5, Ms <= 2" in line for line in config.describe())
@@ -104,7 +104,7 @@ def test_the_tool_designs_the_kalman_observer_prints_every_case_and_the_papers_b
 
 def test_the_tool_reports_the_papers_observer_and_refuses_it_only_when_the_file_says(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    args = [str(BENCH_MODEL), "--cross-track-max-m", "0.3", "--return-from-m"]
+    args = [str(BENCH_MODEL), "--observer", "okid", "--cross-track-max-m", "0.3", "--return-from-m"]
     code = tool.main([*args, "-o", str(tmp_path / "okid.yaml"), "--config", str(_quick(tmp_path))])
     text = capsys.readouterr().out
     assert code == 0 and "robust criteria (disk margin >= 0.5, Ms <= 2): DOES NOT meet" in text

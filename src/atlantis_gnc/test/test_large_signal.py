@@ -37,7 +37,8 @@ def test_a_design_with_its_margin_can_still_limit_cycle_from_metres_off_and_a_lo
 def test_the_design_tool_refuses_a_design_that_does_not_come_back_unless_forced(model, tmp_path, capsys):
     model_file = save_model(tmp_path / "model.yaml", model)
     out = tmp_path / "c.yaml"
-    alone = ["--cross-track-max-m", "0.1", "--disturbances", "none", "--no-governor"]  # checked with the LQR alone
+    alone = ["--observer", "okid", "--cross-track-max-m", "0.1", "--disturbances", "none",
+             "--no-governor"]  # the paper's observer (no robust criteria), checked with the LQR alone
     assert tool.main([str(model_file), "-o", str(out), *alone]) == 2
     err = capsys.readouterr().err
     assert "does not come back to the line from" in err and "limit cycle the linear margins do not show" in err
@@ -46,17 +47,18 @@ def test_the_design_tool_refuses_a_design_that_does_not_come_back_unless_forced(
     assert max(load_controller(out).model.provenance["large_signal_return"]["tail_max_m"].values()) > 0.5
     assert tool.main([str(model_file), "-o", str(out), *alone, "--return-from-m"]) == 0  # no starts: not checked
     capsys.readouterr()
-    assert tool.main([str(model_file), "-o", str(out), "--cross-track-max-m", "0.1", "--disturbances", "none"]) == 0
+    assert tool.main([str(model_file), "-o", str(out), "--observer", "okid", "--cross-track-max-m", "0.1",
+                      "--disturbances", "none"]) == 0
     assert "reference governor): from 2 m: 0.00 m at the end (back)" in capsys.readouterr().out  # the default check
     assert load_controller(out).model.provenance["large_signal_return"]["governor"] is True
 
 
 @pytest.mark.e2e  # the design tool end to end
-def test_the_default_y_max_is_the_smallest_that_also_comes_back(model, tmp_path, capsys):
+def test_the_papers_observers_y_max_is_the_smallest_that_also_comes_back(model, tmp_path, capsys):
     model_file = save_model(tmp_path / "model.yaml", model)
     out = tmp_path / "c.yaml"
-    assert tool.main([str(model_file), "-o", str(out), "--min-cross-track-max-m", "0", "--disturbances", "none",
-                      "--no-governor"]) == 0
+    assert tool.main([str(model_file), "-o", str(out), "--observer", "okid", "--min-cross-track-max-m", "0",
+                      "--disturbances", "none", "--no-governor"]) == 0
     text = capsys.readouterr().out
     chosen = float(text.split("y_max ")[1].split(" m")[0])
     assert "and coming back from 2, 5, 10 m" in text and "from 10 m:" in text
@@ -68,7 +70,8 @@ def test_the_default_y_max_is_the_smallest_that_also_comes_back(model, tmp_path,
     assert any(loop_margins(design(model, y)).delay_margin_s >= 0.2 for y in tool.MARGIN_GRID_M if y < chosen)
     assert all(v <= 0.5 for v in load_controller(out).model.provenance["large_signal_return"]["tail_max_m"].values())
     # through the governor (the default) the smallest y_max keeping the margin comes back: a tighter choice
-    assert tool.main([str(model_file), "-o", str(out), "--disturbances", "none", "--min-cross-track-max-m", "0"]) == 0
+    assert tool.main([str(model_file), "-o", str(out), "--observer", "okid", "--disturbances", "none",
+                      "--min-cross-track-max-m", "0"]) == 0
     governed = float(capsys.readouterr().out.split("y_max ")[1].split(" m")[0])
     def tool_design(y):  # the tool's form
         return tool.design_family(model, kind=tool.ControllerKind.LQG, design_speed_mps=2.0, rudder_rate_max_rad_s=RATE,

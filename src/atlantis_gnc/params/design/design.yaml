@@ -2,12 +2,14 @@
 # perturbed models they are checked on, the observer and the constants of its design. SI units, radians.
 format: atlantis_gnc/design_config
 version: 1
-# okid: the identified G, the paper's observer (eq. 31; today's default, reported against the criteria);
-# kalman: a Kalman gain from the sensors' noise and an input process noise, current form (core/design/observer.py)
-observer: okid
+# kalman (the default): a Kalman gain from the sensors' noise and an input process noise, current form
+#   (core/design/observer.py), its y_max the tightest of kalman.cross_track_max_grid_m meeting the criteria;
+# okid: the identified G, the paper's observer (eq. 31), its y_max the smallest keeping one period of delay
+#   margin from the tool's floor (--min-cross-track-max-m), reported against the criteria (--observer okid)
+observer: kalman
 # designs with these observers are refused (exit 2, unless --force) when they miss the criteria; the others are
 # reported. The paper's observer is not refused: on bench/bench_control_model.yaml its design has a disk margin
-# of 0.30 and Ms 3.66 on the identified model (issue 20), and refusing it would change the shipped default.
+# of 0.30 and Ms 3.66 on the identified model, and it stays selectable as the paper's controller.
 refuse: [kalman]
 criteria:                        # on every case below (issue 20)
   min_disk_margin: 0.5           # balanced (skew 0) disk margin alpha: gain 0.6-1.67 and +-28 deg at once
