@@ -1,4 +1,4 @@
-"""The GPS-error state (issue 20, item 6): a Gauss-Markov offset on the cross-track output only, observable because
+"""The GPS-error state: a Gauss-Markov offset on the cross-track output only, observable because
 the azimuth (the GPS velocity's course) does not carry it; the controller regulates the boat's estimated position,
 not the fix; the controller file keeps it; on a linear boat with a slow GPS error the estimate of the boat's
 position is closer to the truth than the fix is."""
