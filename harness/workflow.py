@@ -463,8 +463,8 @@ def assess_targets(lqg: Mapping[str, Mapping[str, Any]], ilos: Mapping[str, Mapp
 ENVELOPE_CONDITIONS = ("slow-1.5-stall-misaligned", "gusty-wing", "misaligned-current-0.1", "noisy-gps-0.3")
 """The demo's envelope table: bench/bench_envelope.py's conditions (each identified on its own boat) flown offline."""
 ENVELOPE_CONTENDERS = (("lqg", "LQG, OKID's G (the paper's observer)"), ("lqg_kalman", "LQG, designed Kalman observer"),
-                       ("lqg_gps", "LQG, Kalman with the GPS-error state"), ("ilos", "ILOS"))
-"""Rows of the table, in order: the bench's contender keys and their labels (a key the bench did not fly is left out)."""
+                       ("ilos", "ILOS"))
+"""Columns of the table, in order: the bench's contender keys (flown with --contenders) and their labels."""
 
 
 def envelope_table(w: Workflow, *, conditions: Sequence[str] = ENVELOPE_CONDITIONS, seed: int = 1,
@@ -474,7 +474,8 @@ def envelope_table(w: Workflow, *, conditions: Sequence[str] = ENVELOPE_CONDITIO
     output = w.out / "envelope" / "envelope.json"
     bench = Path(__file__).resolve().parent.parent / "bench" / "bench_envelope.py"
     cmd = [sys.executable, str(bench), "--conditions", *conditions, "--seeds", str(seed), "--duration-s", f"{duration_s:g}",
-           "--processes", str(max(1, w.processes)), "--output", str(output)]
+           "--processes", str(max(1, w.processes)), "--output", str(output),
+           "--contenders", *(key for key, _ in ENVELOPE_CONTENDERS)]
     w.say(f"envelope: {len(conditions)} conditions of params/plants, seed {seed}, {duration_s:g} s each, offline "
           f"(bench/bench_envelope.py)")
     try:
