@@ -172,24 +172,27 @@ async def handshake(url: str, want_topics: set[str], timeout_s: float = 30.0, su
     return ws, info, channels
 
 
-async def messages_until(ws, probe: Probe, subscriptions: dict[int, str], wanted, timeout_s: float = 30.0):
-    """Publish ROS messages until `wanted(got)` holds; return {topic: [(log_time, payload), ...]}."""
+async def messages_until(ws, probe: Probe, subscriptions: dict[int, str], wanted, timeout_s: float = 60.0):
+    """Publish ROS messages until `wanted(got)` holds; return {topic: [(log_time, payload), ...]}. `timeout_s` (wall)
+    bounds a hang; its error names the subscriptions that got nothing (discovery is slow on a loaded machine)."""
     got: dict[str, list[tuple[int, bytes]]] = {topic: [] for topic in subscriptions.values()}
-    async with asyncio.timeout(timeout_s):
-        while not wanted(got):
-            probe.publish_all()
+    deadline = time.monotonic() + timeout_s
+    while not wanted(got):
+        assert time.monotonic() < deadline, (f"no wanted messages within {timeout_s:g} s; nothing on "
+                                             f"{sorted(topic for topic, m in got.items() if not m)}")
+        probe.publish_all()
+        try:
+            message = await asyncio.wait_for(ws.recv(), timeout=0.2)
+        except TimeoutError:
+            continue
+        while True:
+            if isinstance(message, bytes) and message[0] == 0x01:
+                _, sub_id, log_time = struct.unpack_from("<BIQ", message)
+                got[subscriptions[sub_id]].append((log_time, message[13:]))
             try:
-                message = await asyncio.wait_for(ws.recv(), timeout=0.2)
+                message = await asyncio.wait_for(ws.recv(), timeout=0.01)
             except TimeoutError:
-                continue
-            while True:
-                if isinstance(message, bytes) and message[0] == 0x01:
-                    _, sub_id, log_time = struct.unpack_from("<BIQ", message)
-                    got[subscriptions[sub_id]].append((log_time, message[13:]))
-                try:
-                    message = await asyncio.wait_for(ws.recv(), timeout=0.01)
-                except TimeoutError:
-                    break
+                break
     return got
 
 
