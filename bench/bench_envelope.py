@@ -27,7 +27,8 @@ Writes out/bench/envelope.json (and out/bench/figures/envelope.png: TSE std per 
 
 The lockstep subset (bench/envelope_lockstep.py: LOCKSTEP_CONDITIONS through
 the real node graph, the tool's default design and the ILOS node side by
-side) runs with --lockstep or --full.
+side) runs with --lockstep or --full, on --lockstep-seeds (default the first two
+evaluation seeds).
 
 PER holds per-seed lists tse_std_m, tse_mean_m, tse_rms_m, ste_std_m, ste_mean_m,
 rate_limited_fraction, worst_tse_after_settling_m, estimator_resets and the
@@ -269,6 +270,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--contenders", nargs="*", choices=list(CONTENDERS), default=list(CONTENDERS),
                         help="the contenders flown (default all)")
     parser.add_argument("--plot-only", action="store_true", help="only draw figures/envelope.png from --output")
+    parser.add_argument("--lockstep-seeds", type=int, nargs="*",
+                        help="seeds of the lockstep subset (default: the first two of --seeds)")
     parser.add_argument("--lockstep", action="store_true",
                         help=f"also fly {', '.join(LOCKSTEP_CONDITIONS)} through the node graph in lockstep (with --full: always)")
     add_options(parser)
@@ -297,7 +300,8 @@ def main(argv: list[str] | None = None) -> int:
             print("\n".join(lines), flush=True)
             results["conditions"][name] = entry
     if args.lockstep or args.full:
-        results["lockstep"] = lockstep(seeds, args.duration_s, args.output.parent / "envelope_lockstep",
+        results["settings"]["lockstep_seeds"] = lockstep_seeds = args.lockstep_seeds or seeds[:2]
+        results["lockstep"] = lockstep(lockstep_seeds, args.duration_s, args.output.parent / "envelope_lockstep",
                                        processes=args.processes)
         for name, entry in results["lockstep"].items():
             for key, per in entry.items():
