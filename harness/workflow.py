@@ -162,13 +162,17 @@ def _require_lockstep(run: ClosedLoopRun, label: str, w: Workflow) -> None:
 
 
 def _tool(executable: str, args: Sequence[str]) -> str:
-    cmd = [str(executable_path("atlantis_gnc", executable)), *args]
+    return _run(executable, [str(executable_path("atlantis_gnc", executable)), *args])
+
+
+def _run(name: str, cmd: Sequence[str]) -> str:
+    """`cmd`'s standard output; GraphError naming `name` when it fails or outlasts TOOL_TIMEOUT_S."""
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TOOL_TIMEOUT_S)
     except subprocess.TimeoutExpired as exc:
-        raise GraphError(f"{executable} did not finish within {TOOL_TIMEOUT_S:g} s (killed): {' '.join(cmd)}") from exc
+        raise GraphError(f"{name} did not finish within {TOOL_TIMEOUT_S:g} s (killed): {' '.join(cmd)}") from exc
     if proc.returncode != 0:
-        raise GraphError(f"{executable} failed (exit {proc.returncode}):\n{proc.stderr.strip()}")
+        raise GraphError(f"{name} failed (exit {proc.returncode}):\n{proc.stderr.strip()}")
     return proc.stdout
 
 
@@ -478,12 +482,7 @@ def envelope_table(w: Workflow, *, conditions: Sequence[str] = ENVELOPE_CONDITIO
            "--contenders", *(key for key, _ in ENVELOPE_CONTENDERS)]
     w.say(f"envelope: {len(conditions)} conditions of params/plants, seed {seed}, {duration_s:g} s each, offline "
           f"(bench/bench_envelope.py)")
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TOOL_TIMEOUT_S)
-    except subprocess.TimeoutExpired as exc:
-        raise GraphError(f"bench_envelope did not finish within {TOOL_TIMEOUT_S:g} s (killed): {' '.join(cmd)}") from exc
-    if proc.returncode != 0:
-        raise GraphError(f"bench_envelope failed (exit {proc.returncode}):\n{proc.stderr.strip()}")
+    _run("bench_envelope", cmd)
     results: dict[str, Any] = json.loads(output.read_text())
     flown = [(key, label) for key, label in ENVELOPE_CONTENDERS if any(key in c for c in results["conditions"].values())]
     lines = [f"envelope (offline, seed {seed}, {duration_s:g} s, from 2 m off; TSE std / STE std / |TSE mean| in m, "
