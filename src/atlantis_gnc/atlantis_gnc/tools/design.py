@@ -12,9 +12,9 @@ model and on perturbed ones (rudder gain, yaw lag, latency, speed:
 peak sensitivity Ms (python-control's disk_margins) printed per case against
 the criteria of the design configuration (``params/design/design.yaml``,
 :mod:`atlantis_gnc.core.design.config`: disk margin >= 0.5, Ms <= 2). The
-observer is OKID's G by default (the paper's, eq. 31) or, with ``--observer
-kalman``, a Kalman gain designed from the sensors' noise and an input process
-noise (:mod:`atlantis_gnc.core.design.observer`, current form; ``--gps-error-state``, default the
+observer is the configuration's (``observer``, shipped kalman; ``--observer``
+chooses): OKID's G (``okid``, the paper's, eq. 31), or a Kalman gain designed
+from the sensors' noise and an input process noise (:mod:`atlantis_gnc.core.design.observer`, current form; ``--gps-error-state``, default the
 configuration's kalman.gps_error_state, adds the GPS's slow error as a Gauss-Markov state); then y_max is
 the tightest of the configuration's grid that meets the criteria (and the
 checks below), and a design that misses them is refused unless --force. With
