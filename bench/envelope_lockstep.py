@@ -54,6 +54,7 @@ def lockstep_score(run: ClosedLoopRun) -> dict[str, float | int]:
     resets = max(0, sum(1 for status in s.controller_status if status == int(LoopStatus.RESET)) - 1)
     finite = tse.size > 0 and bool(np.all(np.isfinite(tse)))
     return {"tse_std_m": float(tse.std()) if finite else math.inf, "tse_mean_m": float(tse.mean()) if finite else math.inf,
+            "tse_rms_m": float(np.sqrt(np.mean(tse**2))) if finite else math.inf,
             "ste_std_m": float(ste.std()) if ste.size else math.nan, "ste_mean_m": float(ste.mean()) if ste.size else math.nan,
             "rate_limited_fraction": float(saturated.mean()) if saturated.size else math.nan,
             "worst_tse_after_settling_m": float(np.max(np.abs(tse))) if finite else math.inf,

@@ -106,5 +106,7 @@ def test_a_lockstep_run_is_scored_on_its_scored_samples(bench):
     s = lockstep.lockstep_score(run)
     assert s["worst_tse_after_settling_m"] == 2.5 and s["estimator_resets"] == 1
     assert s["rate_limited_fraction"] == 0.25 and s["ste_mean_m"] == pytest.approx(0.2)
+    assert s["tse_rms_m"] == pytest.approx(math.sqrt((2.5**2 + 0.5**2) / 3))
     per = bench.summarize([s])
+    bench._line("a condition (lockstep)", "lqg", per)  # printable as the offline PER
     assert per["lost"] == 1 and per["runs"] == 1
