@@ -171,8 +171,9 @@ def identified_model(condition: Condition, *, seed: int, p: int = 80) -> StateSp
 
 def designs(model: StateSpaceModel, config: DesignConfig, chosen: tuple[str, ...] = ("lqg", "lqg_kalman", "lqg_gps")
             ) -> dict[str, ControllerDesign | str]:
-    """The tool's default design (OKID's G) and its robust designs with the Kalman observer, without the GPS-error
-    state and with it (whatever the configuration says), or why none."""
+    """The tool's design with OKID's G (the paper's observer, --observer okid) and its robust designs with the
+    Kalman observer (the tool's default), without the GPS-error state and with it (whatever the configuration
+    says), or why none."""
     out: dict[str, ControllerDesign | str] = {}
     spec = default_disturbances(2.0)
     if "lqg" in chosen:
@@ -301,6 +302,7 @@ def main(argv: list[str] | None = None) -> int:
             results["conditions"][name] = entry
     if args.lockstep or args.full:
         results["settings"]["lockstep_seeds"] = lockstep_seeds = args.lockstep_seeds or seeds[:2]
+        results["settings"]["lockstep_design"] = "the tool's default (params/design/design.yaml's observer)"
         results["lockstep"] = lockstep(lockstep_seeds, args.duration_s, args.output.parent / "envelope_lockstep",
                                        processes=args.processes)
         for name, entry in results["lockstep"].items():
@@ -314,11 +316,13 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def lockstep(seeds: list[int], duration_s: float, out: Path, *, processes: int) -> dict[str, dict[str, Any]]:
-    """The lockstep subset: each condition's model identified offline, the tool's default design, flown in the
-    graph beside the ILOS node."""
+    """The lockstep subset: each condition's model identified offline, the tool's default design (the offline
+    contender of design.yaml's observer: lqg_kalman for kalman, lqg for okid) as "lqg", flown in the graph beside
+    the ILOS node."""
     config = load_design_config(PARAMS / "design" / "design.yaml")
     conditions = [c for c in CONDITIONS if c.name in LOCKSTEP_CONDITIONS]
-    made = {c.name: designs(identified_model(c, seed=1000), config, ("lqg",))["lqg"] for c in conditions}
+    key = "lqg_kalman" if config.observer == "kalman" else "lqg"
+    made = {c.name: designs(identified_model(c, seed=1000), config, (key,))[key] for c in conditions}
     return lockstep_entries(conditions, made, seeds=seeds, duration_s=duration_s, settle_s=SETTLE_S,
                             start_off_m=START_OFF_M, out=out, params_dir=PARAMS, processes=max(1, processes),
                             summarize=summarize)
