@@ -190,11 +190,7 @@ def make_law(structure: str, design: ControllerDesign) -> tuple[Callable[[TrackE
 
     def law(e: TrackError) -> float:
         stamp = next(clock) * 200_000_000
-        c = ControlInput(stamp_ns=stamp, valid=e.valid, phase=e.phase, line_id=1, normalization=int(Normalization.EXACT),
-                         cross_track_m=e.cross_track_m, azimuth_error_rad=e.azimuth_error_rad,
-                         rudder_angle_rad=e.rudder_angle_rad, cross_track_normalized=e.cross_track_normalized,
-                         azimuth_error_normalized=e.azimuth_error_normalized, speed_mps=e.speed_mps,
-                         normalization_speed_mps=e.normalization_speed_mps)
+        c = ControlInput.from_track_error(e, stamp, line_id=1, normalization=int(Normalization.EXACT))
         t0 = time.perf_counter()
         d = loop.step(c, stamp)
         times.append(1000 * (time.perf_counter() - t0))

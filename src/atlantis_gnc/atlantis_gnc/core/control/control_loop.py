@@ -80,7 +80,7 @@ from ..failsafe import (
     wing_mode,
 )
 from ..model import Normalization
-from ..navigation import Phase, PositionSource, turn_rate_command
+from ..navigation import Phase, PositionSource, TrackError, turn_rate_command
 from .disturbance import Disturbance
 from .governor import GovernorSettings, ReferenceGovernor
 from .kinematic import PAPER_LEVER_M
@@ -129,6 +129,15 @@ class ControlInput:
     speed_mps: float = 0.0
     normalization_speed_mps: float = 0.0
     """V_n of the normalized outputs, m/s; 0 (unknown) converts the innovation to physical units with 1 m/s."""
+
+    @classmethod
+    def from_track_error(cls, e: TrackError, stamp_ns: int, *, line_id: int, normalization: int) -> ControlInput:
+        """The input of a guidance-core track error (an offline loop's), stamped `stamp_ns` (GPS position source)."""
+        return cls(stamp_ns=stamp_ns, valid=e.valid, phase=e.phase, line_id=line_id, normalization=normalization,
+                   cross_track_m=e.cross_track_m, azimuth_error_rad=e.azimuth_error_rad,
+                   rudder_angle_rad=e.rudder_angle_rad, cross_track_normalized=e.cross_track_normalized,
+                   azimuth_error_normalized=e.azimuth_error_normalized, speed_mps=e.speed_mps,
+                   normalization_speed_mps=e.normalization_speed_mps)
 
 
 @dataclass(frozen=True)
